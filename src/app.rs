@@ -1,0 +1,238 @@
+//! One function per subcommand; `main` maps the [`Outcome`] to an exit code.
+
+use crate::cli::{Cli, Command};
+use crate::mesh::FaceMesh;
+use crate::pipeline::{self, StageId, StageRecord};
+use crate::record::{self, RecordError, RecordedRun, VerifyFinding};
+use crate::scene::Scene;
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+
+/// How a command ended when it did not fail.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Everything asked for was done and found consistent.
+    Success,
+    /// A check ran and found a difference (exit code 1).
+    DifferenceFound,
+}
+
+pub fn run(cli: Cli) -> Result<Outcome> {
+    match cli.command {
+        Command::Run {
+            scene,
+            face,
+            unit,
+            scale,
+            out,
+            threads,
+        } => run_command(&scene, face, unit.map(Into::into), scale, out, threads),
+        Command::Inspect {
+            run,
+            json,
+            verify,
+            export,
+        } => inspect_command(&run, json, verify, export.as_deref()),
+    }
+}
+
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        builder = builder.num_threads(n);
+    }
+    builder.build().context("cannot start the worker threads")
+}
+
+fn run_command(
+    scene_path: &Path,
+    face: Option<PathBuf>,
+    unit: Option<crate::mesh::LengthUnit>,
+    scale: Option<f64>,
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+) -> Result<Outcome> {
+    let mut scene = Scene::load(scene_path)?;
+    if let Some(face) = face {
+        scene = scene.with_face(face, unit, scale)?;
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scene.name)));
+    let pool = thread_pool(threads)?;
+    let log = pool.install(|| pipeline::run(&scene))?;
+    record::write_run(&out, &log)?;
+    for stage in &log.stages {
+        print_stage_line(&stage.record);
+        for warning in &stage.record.warnings {
+            println!("    warning: {warning}");
+        }
+    }
+    println!("wrote {}", out.display());
+    Ok(Outcome::Success)
+}
+
+fn print_stage_line(record: &StageRecord) {
+    let counts: Vec<String> = record
+        .counts
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    println!(
+        "{:<10} v{}  key {}  output {}  {:>8.3} s  {}",
+        record.stage.as_str(),
+        record.version,
+        record.key.short(),
+        record.output.short(),
+        record.wall_s,
+        counts.join(" ")
+    );
+}
+
+fn inspect_json(run: &RecordedRun) -> serde_json::Value {
+    let stages: Vec<serde_json::Value> = run
+        .stages
+        .iter()
+        .map(|s| {
+            serde_json::json!({
+                "name": s.stage.as_str(),
+                "version": s.version,
+                "key": s.key.to_hex(),
+                "output": s.output.to_hex(),
+                "parameters_sha256": s.parameters_sha256().to_hex(),
+                "inputs": s.inputs.iter().map(|i| serde_json::json!({"label": i.label, "sha256": i.sha256.to_hex()})).collect::<Vec<_>>(),
+                "counts": s.counts,
+                "warnings": s.warnings,
+                "wall_s": s.wall_s,
+            })
+        })
+        .collect();
+    let attachments: Vec<serde_json::Value> = run
+        .attachments
+        .iter()
+        .map(|a| {
+            serde_json::json!({
+                "name": a.name,
+                "media_type": a.media_type,
+                "bytes": a.data.len(),
+                "sha256": record::Sha256Digest::of(&a.data).to_hex(),
+            })
+        })
+        .collect();
+    let mut topics: std::collections::BTreeMap<&str, (usize, &str, Option<&str>)> =
+        std::collections::BTreeMap::new();
+    for m in &run.messages {
+        let entry = topics
+            .entry(&m.topic)
+            .or_insert((0, &m.message_encoding, m.schema_name.as_deref()));
+        entry.0 += 1;
+    }
+    let topics: Vec<serde_json::Value> = topics
+        .into_iter()
+        .map(|(topic, (messages, encoding, schema))| {
+            serde_json::json!({"topic": topic, "messages": messages, "encoding": encoding, "schema": schema})
+        })
+        .collect();
+    serde_json::json!({
+        "file": run.path.display().to_string(),
+        "library": run.library,
+        "run": run.run_metadata,
+        "stages": stages,
+        "attachments": attachments,
+        "topics": topics,
+    })
+}
+
+/// The stages whose data live on the given topics (`/<stage>/...`).
+fn stages_of_topics(topics: &[String]) -> Vec<StageId> {
+    let mut stages: Vec<StageId> = topics
+        .iter()
+        .filter_map(|t| t.trim_start_matches('/').split('/').next())
+        .filter_map(StageId::from_name)
+        .collect();
+    stages.sort();
+    stages.dedup();
+    stages
+}
+
+fn inspect_command(
+    path: &Path,
+    json: bool,
+    verify: bool,
+    export: Option<&Path>,
+) -> Result<Outcome> {
+    let run = match record::read_run(path) {
+        Ok(run) => run,
+        Err(RecordError::CorruptChunk {
+            path,
+            offset,
+            reason,
+            topics,
+        }) if verify => {
+            let stages = stages_of_topics(&topics);
+            let names: Vec<&str> = stages.iter().map(|s| s.as_str()).collect();
+            eprintln!(
+                "verify failed: {}: the chunk at byte {offset} holding the recorded data of stage(s) {} is damaged ({reason})",
+                path.display(),
+                names.join(", ")
+            );
+            return Ok(Outcome::DifferenceFound);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&inspect_json(&run))?);
+    } else {
+        println!("{}  ({})", run.path.display(), run.library);
+        for (k, v) in &run.run_metadata {
+            println!("  {k}: {v}");
+        }
+        for record in &run.stages {
+            print_stage_line(record);
+        }
+    }
+    if let Some(folder) = export {
+        export_meshes(&run, folder)?;
+    }
+    if verify {
+        let findings: Vec<VerifyFinding> = record::verify_run(&run);
+        if findings.is_empty() {
+            eprintln!(
+                "verify ok: {} stage(s), every output, key and input hash recomputes",
+                run.stages.len()
+            );
+        } else {
+            for finding in &findings {
+                eprintln!("verify failed: {}: {finding}", run.path.display());
+            }
+            return Ok(Outcome::DifferenceFound);
+        }
+    }
+    Ok(Outcome::Success)
+}
+
+/// Writes `<stage>.obj` for every recorded stage whose output is a mesh. File names come from
+/// the typed stage id, never from strings in the file.
+fn export_meshes(run: &RecordedRun, folder: &Path) -> Result<()> {
+    for record in &run.stages {
+        let topic = record.stage.canonical_topic();
+        let Some(message) = run.messages_on(&topic).next() else {
+            continue;
+        };
+        let mesh = match record.stage {
+            StageId::Face => FaceMesh::from_canonical(&message.data)
+                .with_context(|| format!("{}: stage `face` output", run.path.display()))?,
+        };
+        let file = folder.join(format!("{}.obj", record.stage.as_str()));
+        let comment = format!(
+            "skinage export of stage `{}` (output {})",
+            record.stage.as_str(),
+            record.output
+        );
+        record::write_file_atomically(&file, mesh.to_obj_text(&comment).as_bytes())
+            .with_context(|| format!("cannot write {}", file.display()))?;
+        println!("exported {}", file.display());
+    }
+    Ok(())
+}

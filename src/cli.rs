@@ -1,0 +1,67 @@
+//! Command-line types (clap). Dispatch lives in [`crate::app`].
+
+use crate::mesh::LengthUnit;
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(name = "skinage", version, about = "Estimate how a face ages by simulating its skin")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum UnitArg {
+    Mm,
+    Cm,
+    M,
+}
+
+impl From<UnitArg> for LengthUnit {
+    fn from(unit: UnitArg) -> Self {
+        match unit {
+            UnitArg::Mm => LengthUnit::Mm,
+            UnitArg::Cm => LengthUnit::Cm,
+            UnitArg::M => LengthUnit::M,
+        }
+    }
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a scene through every stage and write one self-contained .mcap.
+    Run {
+        /// Scene file (TOML), e.g. pipelines/default.toml.
+        scene: PathBuf,
+        /// Replace the scene's face mesh (its texture is dropped: it belongs to another UV layout).
+        #[arg(long)]
+        face: Option<PathBuf>,
+        /// Length unit of the --face file (default: the scene's).
+        #[arg(long, value_enum, requires = "face")]
+        unit: Option<UnitArg>,
+        /// Extra scale of the --face file (default: the scene's).
+        #[arg(long, requires = "face")]
+        scale: Option<f64>,
+        /// Output run file (default: out/<scene name>.mcap).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// List a run's stages, counts and hashes; verify or export what it holds.
+    Inspect {
+        /// A run file written by `skinage run`.
+        run: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Recompute every recorded hash from the recorded bytes; exit 1 naming the stage on a mismatch.
+        #[arg(long)]
+        verify: bool,
+        /// Write each stage's recorded mesh as OBJ into this folder.
+        #[arg(long)]
+        export: Option<PathBuf>,
+    },
+}

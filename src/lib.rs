@@ -1,0 +1,34 @@
+//! # skinage — skin aging estimated by facial simulation
+//!
+//! An implementation of Wu, Beylot and Magnenat-Thalmann, *Skin Aging Estimation by Facial
+//! Simulation*, as a staged, recorded pipeline.
+//!
+//! ```text
+//!  scene.toml ──► Scene ──► [face] ──► [anatomy] ──► [muscles] ──► [skin] ──► [plasticity] ──► [render]
+//!                  │         FaceMesh    key points    patches,      strains,    permanent       textures,
+//!                  │         (metres)    (metres)      ties          bulges      wrinkle depth   PNG images
+//!                  └──────────────► every stage's record ──► one .mcap per run
+//! ```
+//! Built so far: `face`. Each stage is a function from typed inputs to a typed output; the runner
+//! ([`pipeline::run`]) calls them in a fixed order and passes their data explicitly.
+//!
+//! ## The hash contract
+//! - A stage's **output hash** is the SHA-256 of its output's canonical bytes
+//!   ([`record::CanonicalWriter`]: format tag, little-endian numbers, `f64` bits, length prefixes,
+//!   sequences in id order). It never depends on thread count, file paths or clocks.
+//! - A stage's **key** is the SHA-256 of its name, version, canonical parameter bytes and the
+//!   hashes of its inputs ([`pipeline::stage_key`]): an equal key means an earlier output can be
+//!   reused.
+//! - A run file holds the canonical bytes themselves, so `skinage inspect --verify` recomputes
+//!   every output hash and key from the file alone.
+//!
+//! ## Units
+//! SI inside: metres, seconds, kilograms, pascals. Field names carry their unit (`_m`, `_m2`,
+//! `_s`, `_ns`). Texture coordinates are dimensionless (OBJ convention, v up).
+
+pub mod app;
+pub mod cli;
+pub mod mesh;
+pub mod pipeline;
+pub mod record;
+pub mod scene;

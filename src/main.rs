@@ -1,0 +1,14 @@
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = skinage::cli::Cli::parse();
+    match skinage::app::run(cli) {
+        Ok(skinage::app::Outcome::Success) => ExitCode::SUCCESS,
+        Ok(skinage::app::Outcome::DifferenceFound) => ExitCode::from(1),
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,227 @@
+//! Faces: the triangle surface every later stage works on.
+//!
+//! A [`FaceMesh`] holds **welded positions** (one [`VertexId`] per distinct point: the mechanics
+//! needs one particle per point of skin) and **texture coordinates per triangle corner** (UV seams
+//! are normal in scanned faces, so a vertex may carry several UVs). Positions are in metres;
+//! texture coordinates follow the OBJ convention (u right, v up, image row = (1 − v)·height).
+//!
+//! Loading ([`load_obj`]) is the only place that calls `tobj`. Refinement ([`subdivide`]) is Loop
+//! subdivision carrying the UVs. Both return plain data and a [`MeshReport`] of what was survivable
+//! but worth counting (degenerate or duplicate triangles, unused vertices).
+//!
+//! Invariants of a `FaceMesh` built here: at least one triangle; every coordinate finite; every
+//! edge shared by at most two triangles; no two triangles on the same three vertices;
+//! `mechanics_excluded` sorted, each entry a triangle too degenerate to carry stress.
+
+mod canonical;
+mod obj;
+mod subdivide;
+mod topology;
+
+pub use canonical::FACE_MESH_FORMAT;
+pub use obj::{load_obj, parse_obj, LengthUnit, LoadOptions};
+pub use subdivide::subdivide;
+pub use topology::{edge_triangle_counts, EdgeKey};
+
+use nalgebra::{Point2, Point3};
+use std::path::PathBuf;
+
+/// Index of a welded vertex in [`FaceMesh::vertex_positions_m`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct VertexId(pub u32);
+
+/// Index of a triangle in [`FaceMesh::triangle_vertices`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct TriangleId(pub u32);
+
+impl VertexId {
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+impl TriangleId {
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// A face surface in SI units. See the module docs for its invariants.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaceMesh {
+    /// Welded vertex positions, metres. For a mesh loaded from OBJ, vertex `i` is the first `v`
+    /// record with those coordinates, in file order (so MediaPipe landmark `i` is vertex `i`).
+    pub vertex_positions_m: Vec<Point3<f64>>,
+    /// Counter-clockwise (as in the file) vertex triples.
+    pub triangle_vertices: Vec<[VertexId; 3]>,
+    /// Texture coordinates of each triangle's three corners, in the order of `triangle_vertices`.
+    pub corner_texcoords: Vec<[Point2<f64>; 3]>,
+    /// Triangles left out of the mechanics (zero area or collapsed), sorted ascending.
+    pub mechanics_excluded: Vec<TriangleId>,
+}
+
+/// Survivable problems found while loading or refining, counted for the run record.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MeshReport {
+    /// Triangles whose area is (numerically) zero: kept for drawing, left out of the mechanics.
+    pub degenerate_triangles: Vec<TriangleId>,
+    /// Triangles dropped because an earlier triangle already used the same three vertices.
+    pub duplicate_triangles_dropped: usize,
+    /// `v` records that no face uses, left out of the welded mesh.
+    pub unused_vertices_dropped: usize,
+    /// `v` records welded into an earlier one with bit-identical coordinates.
+    pub vertices_welded: usize,
+}
+
+impl MeshReport {
+    /// One line per kind of problem present, for the stage record's warnings.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut lines = Vec::new();
+        if !self.degenerate_triangles.is_empty() {
+            let first: Vec<String> = self
+                .degenerate_triangles
+                .iter()
+                .take(8)
+                .map(|t| t.0.to_string())
+                .collect();
+            lines.push(format!(
+                "{} degenerate (zero-area) triangles left out of the mechanics (first: {})",
+                self.degenerate_triangles.len(),
+                first.join(", ")
+            ));
+        }
+        if self.duplicate_triangles_dropped > 0 {
+            lines.push(format!(
+                "{} duplicate triangles dropped",
+                self.duplicate_triangles_dropped
+            ));
+        }
+        if self.unused_vertices_dropped > 0 {
+            lines.push(format!(
+                "{} vertices used by no face dropped",
+                self.unused_vertices_dropped
+            ));
+        }
+        lines
+    }
+}
+
+/// A face that cannot be used. Every variant names the file; `line` is 1-based where known.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    #[error("{path}: cannot read the face mesh: {source}")]
+    Unreadable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a Wavefront OBJ: {reason}")]
+    NotObj { path: PathBuf, reason: String },
+    #[error("{path}:{line}: {problem}")]
+    BadRecord {
+        path: PathBuf,
+        line: usize,
+        problem: String,
+    },
+    #[error("{path}:{line}: face has no texture coordinate (`vt`) index; skinage maps anatomy through UVs, so every face corner needs one")]
+    MissingTexcoords { path: PathBuf, line: usize },
+    #[error("{path}: the file has no `vt` records; skinage maps anatomy through UVs, so the face needs a UV set")]
+    NoTexcoords { path: PathBuf },
+    #[error("{path}:{line}: {kind} index {index} is out of range (the file has {count} `{kind}` records)")]
+    IndexOutOfRange {
+        path: PathBuf,
+        line: usize,
+        kind: &'static str,
+        index: i64,
+        count: usize,
+    },
+    #[error("{path}:{line}: coordinate `{text}` is not a finite number")]
+    NonFinite {
+        path: PathBuf,
+        line: usize,
+        text: String,
+    },
+    #[error("{path}: the mesh is empty (no faces)")]
+    Empty { path: PathBuf },
+    #[error("{path}: non-manifold edge between OBJ vertices {first} and {second}: {triangles} triangles share it (at most 2 may); the membrane is undefined there")]
+    NonManifoldEdge {
+        path: PathBuf,
+        first: u64,
+        second: u64,
+        triangles: usize,
+    },
+    #[error("{path}: every triangle is degenerate (zero area); nothing is left to simulate")]
+    AllDegenerate { path: PathBuf },
+    #[error("{path}: the OBJ parser rejected the file: {reason}")]
+    Parser { path: PathBuf, reason: String },
+    #[error("{path}: subdivision level {level} would make {triangles} triangles, over the limit of {limit}")]
+    TooFine {
+        path: PathBuf,
+        level: u32,
+        triangles: u64,
+        limit: u64,
+    },
+}
+
+/// Relative area below which a triangle counts as degenerate: twice its area over the square of
+/// its longest edge. A sliver of aspect ratio 10⁴ (which the mechanics must survive) scores 10⁻⁴;
+/// only collapsed triangles reach 10⁻¹².
+pub const DEGENERATE_RELATIVE_AREA: f64 = 1e-12;
+
+impl FaceMesh {
+    pub fn vertex_count(&self) -> usize {
+        self.vertex_positions_m.len()
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.triangle_vertices.len()
+    }
+
+    /// Positions of a triangle's corners, metres.
+    pub fn triangle_points(&self, triangle: TriangleId) -> [Point3<f64>; 3] {
+        let [a, b, c] = self.triangle_vertices[triangle.index()];
+        [
+            self.vertex_positions_m[a.index()],
+            self.vertex_positions_m[b.index()],
+            self.vertex_positions_m[c.index()],
+        ]
+    }
+
+    /// Area of a triangle, m².
+    pub fn triangle_area_m2(&self, triangle: TriangleId) -> f64 {
+        let [a, b, c] = self.triangle_points(triangle);
+        0.5 * (b - a).cross(&(c - a)).norm()
+    }
+
+    /// Axis-aligned bounds of the vertex positions, metres.
+    pub fn bounds_m(&self) -> (Point3<f64>, Point3<f64>) {
+        let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        let mut hi = Point3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for p in &self.vertex_positions_m {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Recomputes `mechanics_excluded` from the geometry; returns the degenerate triangles.
+    pub(crate) fn flag_degenerate_triangles(&mut self) -> Vec<TriangleId> {
+        let degenerate: Vec<TriangleId> = (0..self.triangle_count() as u32)
+            .map(TriangleId)
+            .filter(|&t| is_degenerate(self.triangle_points(t)))
+            .collect();
+        self.mechanics_excluded = degenerate.clone();
+        degenerate
+    }
+}
+
+/// Whether a triangle is too collapsed to carry stress (see [`DEGENERATE_RELATIVE_AREA`]).
+pub fn is_degenerate([a, b, c]: [Point3<f64>; 3]) -> bool {
+    let twice_area = (b - a).cross(&(c - a)).norm();
+    let longest_sq = (b - a)
+        .norm_squared()
+        .max((c - b).norm_squared())
+        .max((a - c).norm_squared());
+    longest_sq == 0.0 || twice_area <= DEGENERATE_RELATIVE_AREA * longest_sq
+}

@@ -1,0 +1,87 @@
+//! Stages as values: a typed id, a version, and the record a run keeps of each.
+
+use crate::record::{CanonicalWriter, Sha256Digest};
+use std::collections::BTreeMap;
+
+/// The pipeline's stages, in pipeline order. Strings appear only through [`StageId::as_str`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum StageId {
+    /// Load, weld, validate and refine the face mesh.
+    Face,
+}
+
+impl StageId {
+    pub const ALL: [StageId; 1] = [StageId::Face];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StageId::Face => "face",
+        }
+    }
+
+    /// Bumped whenever the stage's output for the same inputs and parameters may change.
+    pub fn version(self) -> u32 {
+        match self {
+            StageId::Face => 1,
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<StageId> {
+        StageId::ALL.into_iter().find(|s| s.as_str() == name)
+    }
+
+    /// The topic carrying the stage's canonical output bytes.
+    pub fn canonical_topic(self) -> String {
+        format!("/{}/canonical", self.as_str())
+    }
+}
+
+/// One input of a stage: a file or another stage's output, by content hash.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StageInput {
+    /// `file:<role>` for an input file, `stage:<name>` for an upstream stage's output.
+    pub label: String,
+    pub sha256: Sha256Digest,
+}
+
+/// What a run records of one stage. Everything but `wall_s` is a function of the inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageRecord {
+    pub stage: StageId,
+    pub version: u32,
+    /// Canonical bytes of the stage's parameters (its own format tag first).
+    pub parameters: Vec<u8>,
+    pub inputs: Vec<StageInput>,
+    /// SHA-256 of name, version, parameters and input hashes: equal keys mean reusable output.
+    pub key: Sha256Digest,
+    /// SHA-256 of the canonical output bytes.
+    pub output: Sha256Digest,
+    /// Element counts (vertices, triangles, …), by name.
+    pub counts: BTreeMap<String, u64>,
+    /// Survivable problems, one line each.
+    pub warnings: Vec<String>,
+    /// Wall-clock seconds the stage took; the one field that is not reproducible.
+    pub wall_s: f64,
+}
+
+/// The stage key: what must match for an earlier output to be reused.
+pub fn stage_key(
+    stage_name: &str,
+    version: u32,
+    parameters: &[u8],
+    inputs: &[StageInput],
+) -> Sha256Digest {
+    let mut w = CanonicalWriter::new("skinage.stage_key.v1");
+    w.str(stage_name).u32(version).bytes_with_len(parameters);
+    w.len(inputs.len());
+    for input in inputs {
+        w.str(&input.label).digest(&input.sha256);
+    }
+    Sha256Digest::of(&w.finish())
+}
+
+impl StageRecord {
+    pub fn parameters_sha256(&self) -> Sha256Digest {
+        Sha256Digest::of(&self.parameters)
+    }
+}

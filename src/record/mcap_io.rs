@@ -1,0 +1,506 @@
+//! Writing and reading run files with the `mcap` crate (its only call site).
+
+use super::{RunLog, Sha256Digest};
+use crate::pipeline::{StageId, StageInput, StageRecord};
+use mcap::records::{MessageHeader, Metadata, Record};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::{Attachment, Compression, WriteOptions};
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+/// Message encoding of the `/<stage>/canonical` topics: the bytes of [`super::CanonicalWriter`].
+pub const CANONICAL_ENCODING: &str = "skinage.canonical";
+/// Largest record (or decompressed chunk) a reader accepts: 1 GiB.
+pub const MAX_RECORD_BYTES: usize = 1 << 30;
+/// Largest run file a reader loads: 4 GiB.
+pub const MAX_RUN_FILE_BYTES: u64 = 4 << 30;
+
+const RUN_FORMAT: &str = "skinage.run.v1";
+const STAGE_METADATA_PREFIX: &str = "stage.";
+
+/// Every writer option pinned in one place: the crate's defaults depend on the machine's core
+/// count (compression threads) and on the crate version (library string, chunk size).
+fn write_options() -> WriteOptions {
+    WriteOptions::new()
+        .profile("")
+        .library(format!("skinage {}", env!("CARGO_PKG_VERSION")))
+        .compression(Some(Compression::Zstd))
+        .compression_level(3)
+        .compression_threads(0)
+        .chunk_size(Some(4 << 20))
+        .use_chunks(true)
+        .emit_statistics(true)
+        .emit_summary_offsets(true)
+        .emit_message_indexes(true)
+        .emit_chunk_indexes(true)
+        .emit_attachment_indexes(true)
+        .emit_metadata_indexes(true)
+        .repeat_channels(true)
+        .repeat_schemas(true)
+        .calculate_chunk_crcs(true)
+        .calculate_data_section_crc(true)
+        .calculate_summary_section_crc(true)
+        .calculate_attachment_crcs(true)
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{path}: cannot read the run file: {source}")]
+    Unreadable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: cannot write the run file: {source}")]
+    Unwritable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: the run file is {bytes} bytes, over the limit of {limit}")]
+    TooLarge { path: PathBuf, bytes: u64, limit: u64 },
+    #[error("{path}: not a readable MCAP run file: {reason}")]
+    Corrupt { path: PathBuf, reason: String },
+    #[error("{path}: the chunk at byte {offset} is damaged ({reason}); it holds topics {}", topics.join(", "))]
+    CorruptChunk {
+        path: PathBuf,
+        offset: u64,
+        reason: String,
+        /// The topics whose messages the chunk holds, from the summary's chunk index.
+        topics: Vec<String>,
+    },
+    #[error("{path}: metadata `{record}` is malformed: {problem}")]
+    BadMetadata {
+        path: PathBuf,
+        record: String,
+        problem: String,
+    },
+    #[error("encoding the run failed: {0}")]
+    Encode(String),
+}
+
+fn encode_error(e: mcap::McapError) -> RecordError {
+    RecordError::Encode(e.to_string())
+}
+
+fn stage_metadata(record: &StageRecord, topic: &str) -> BTreeMap<String, String> {
+    let inputs: Vec<serde_json::Value> = record
+        .inputs
+        .iter()
+        .map(|i| serde_json::json!({"label": i.label, "sha256": i.sha256.to_hex()}))
+        .collect();
+    BTreeMap::from([
+        ("stage".into(), record.stage.as_str().into()),
+        ("version".into(), record.version.to_string()),
+        ("key".into(), record.key.to_hex()),
+        ("output".into(), record.output.to_hex()),
+        ("output_topic".into(), topic.into()),
+        (
+            "parameters".into(),
+            record.parameters.iter().map(|b| format!("{b:02x}")).collect(),
+        ),
+        ("parameters_sha256".into(), record.parameters_sha256().to_hex()),
+        ("inputs".into(), serde_json::Value::Array(inputs).to_string()),
+        (
+            "counts".into(),
+            serde_json::to_string(&record.counts).unwrap_or_default(),
+        ),
+        (
+            "warnings".into(),
+            serde_json::to_string(&record.warnings).unwrap_or_default(),
+        ),
+        ("wall_s".into(), format!("{:.6}", record.wall_s)),
+    ])
+}
+
+/// Writes the run to `path` atomically (see [`super::write_file_atomically`]).
+pub fn write_run(path: &Path, log: &RunLog) -> Result<(), RecordError> {
+    let bytes = encode_run(log)?;
+    super::write_file_atomically(path, &bytes).map_err(|source| RecordError::Unwritable {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// The run file's bytes. The same log gives the same bytes.
+pub fn encode_run(log: &RunLog) -> Result<Vec<u8>, RecordError> {
+    let mut writer = write_options()
+        .create(Cursor::new(Vec::new()))
+        .map_err(encode_error)?;
+
+    for attachment in &log.attachments {
+        writer
+            .attach(&Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: attachment.name.clone(),
+                media_type: attachment.media_type.clone(),
+                data: Cow::Borrowed(&attachment.bytes),
+            })
+            .map_err(encode_error)?;
+    }
+    let mut run_metadata = log.run_metadata.clone();
+    run_metadata.insert("format".into(), RUN_FORMAT.into());
+    writer
+        .write_metadata(&Metadata {
+            name: "run".into(),
+            metadata: run_metadata,
+        })
+        .map_err(encode_error)?;
+
+    let mut schema_ids: BTreeMap<&'static str, u16> = BTreeMap::new();
+    for stage in &log.stages {
+        let topic = stage.record.stage.canonical_topic();
+        writer
+            .write_metadata(&Metadata {
+                name: format!("{STAGE_METADATA_PREFIX}{}", stage.record.stage.as_str()),
+                metadata: stage_metadata(&stage.record, &topic),
+            })
+            .map_err(encode_error)?;
+
+        let channel = writer
+            .add_channel(
+                0,
+                &topic,
+                CANONICAL_ENCODING,
+                &BTreeMap::from([("output_sha256".into(), stage.record.output.to_hex())]),
+            )
+            .map_err(encode_error)?;
+        writer
+            .write_to_known_channel(
+                &MessageHeader {
+                    channel_id: channel,
+                    sequence: 0,
+                    log_time: 0,
+                    publish_time: 0,
+                },
+                &stage.canonical_output,
+            )
+            .map_err(encode_error)?;
+
+        for (sequence, view) in stage.views.iter().enumerate() {
+            let schema_id = match schema_ids.get(view.schema.name()) {
+                Some(&id) => id,
+                None => {
+                    let id = writer
+                        .add_schema(
+                            view.schema.name(),
+                            "jsonschema",
+                            view.schema.json_schema().as_bytes(),
+                        )
+                        .map_err(encode_error)?;
+                    schema_ids.insert(view.schema.name(), id);
+                    id
+                }
+            };
+            let channel = writer
+                .add_channel(schema_id, &view.topic, "json", &BTreeMap::new())
+                .map_err(encode_error)?;
+            writer
+                .write_to_known_channel(
+                    &MessageHeader {
+                        channel_id: channel,
+                        sequence: sequence as u32,
+                        log_time: view.log_time_ns,
+                        publish_time: view.log_time_ns,
+                    },
+                    &view.json,
+                )
+                .map_err(encode_error)?;
+        }
+    }
+    writer.finish().map_err(encode_error)?;
+    Ok(writer.into_inner().into_inner())
+}
+
+/// An attachment as read back (its CRC checked).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedAttachment {
+    pub name: String,
+    pub media_type: String,
+    pub data: Vec<u8>,
+}
+
+/// A message as read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedMessage {
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: Option<String>,
+    pub log_time_ns: u64,
+    pub data: Vec<u8>,
+}
+
+/// A run file as plain data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedRun {
+    pub path: PathBuf,
+    pub library: String,
+    pub run_metadata: BTreeMap<String, String>,
+    /// Stage records in the order they were written (the pipeline order).
+    pub stages: Vec<StageRecord>,
+    pub attachments: Vec<RecordedAttachment>,
+    pub messages: Vec<RecordedMessage>,
+}
+
+impl RecordedRun {
+    pub fn stage(&self, stage: StageId) -> Option<&StageRecord> {
+        self.stages.iter().find(|s| s.stage == stage)
+    }
+
+    pub fn messages_on<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a RecordedMessage> {
+        self.messages.iter().filter(move |m| m.topic == topic)
+    }
+
+    pub fn attachment(&self, name: &str) -> Option<&RecordedAttachment> {
+        self.attachments.iter().find(|a| a.name == name)
+    }
+}
+
+/// Reads a whole run file, checking every CRC (chunks, data section, summary, attachments).
+pub fn read_run(path: &Path) -> Result<RecordedRun, RecordError> {
+    let unreadable = |source| RecordError::Unreadable {
+        path: path.to_owned(),
+        source,
+    };
+    let size = std::fs::metadata(path).map_err(unreadable)?.len();
+    if size > MAX_RUN_FILE_BYTES {
+        return Err(RecordError::TooLarge {
+            path: path.to_owned(),
+            bytes: size,
+            limit: MAX_RUN_FILE_BYTES,
+        });
+    }
+    let bytes = std::fs::read(path).map_err(unreadable)?;
+    decode_run(path, &bytes)
+}
+
+struct Channel {
+    topic: String,
+    message_encoding: String,
+    schema_id: u16,
+}
+
+/// Decodes run-file bytes; `path` is only used in messages.
+pub fn decode_run(path: &Path, bytes: &[u8]) -> Result<RecordedRun, RecordError> {
+    let corrupt = |reason: String| RecordError::Corrupt {
+        path: path.to_owned(),
+        reason,
+    };
+    let options = LinearReaderOptions::default()
+        .with_emit_chunks(false)
+        .with_prevalidate_chunk_crcs(true)
+        .with_validate_data_section_crc(true)
+        .with_validate_summary_section_crc(true)
+        .with_check_finishes_after_end_magic(true)
+        .with_record_length_limit(MAX_RECORD_BYTES);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut fed = 0usize;
+
+    let mut library = String::new();
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, Channel> = BTreeMap::new();
+    let mut metadata: Vec<(String, BTreeMap<String, String>)> = Vec::new();
+    let mut attachments = Vec::new();
+    let mut messages = Vec::new();
+    let mut saw_footer = false;
+
+    while let Some(event) = reader.next_event() {
+        let event = match event {
+            Ok(event) => event,
+            Err(e) => return Err(locate_damage(path, bytes, fed, e.to_string())),
+        };
+        match event {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(bytes.len() - fed);
+                reader.insert(n).copy_from_slice(&bytes[fed..fed + n]);
+                reader.notify_read(n);
+                fed += n;
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                if opcode == mcap::records::op::ATTACHMENT {
+                    check_attachment_crc(data).map_err(&corrupt)?;
+                }
+                match mcap::parse_record(opcode, data).map_err(|e| corrupt(e.to_string()))? {
+                    Record::Header(h) => library = h.library,
+                    Record::Schema { header, .. } => {
+                        schemas.insert(header.id, header.name);
+                    }
+                    Record::Channel(c) => {
+                        channels.insert(
+                            c.id,
+                            Channel {
+                                topic: c.topic,
+                                message_encoding: c.message_encoding,
+                                schema_id: c.schema_id,
+                            },
+                        );
+                    }
+                    Record::Message { header, data } => {
+                        let channel = channels.get(&header.channel_id).ok_or_else(|| {
+                            corrupt(format!("message on undeclared channel {}", header.channel_id))
+                        })?;
+                        messages.push(RecordedMessage {
+                            topic: channel.topic.clone(),
+                            message_encoding: channel.message_encoding.clone(),
+                            schema_name: schemas.get(&channel.schema_id).cloned(),
+                            log_time_ns: header.log_time,
+                            data: data.into_owned(),
+                        });
+                    }
+                    Record::Attachment { header, data, .. } => {
+                        attachments.push(RecordedAttachment {
+                            name: header.name,
+                            media_type: header.media_type,
+                            data: data.into_owned(),
+                        });
+                    }
+                    Record::Metadata(m) => metadata.push((m.name, m.metadata)),
+                    Record::Footer(_) => saw_footer = true,
+                    _ => {}
+                }
+            }
+        }
+    }
+    if !saw_footer {
+        return Err(corrupt("the file ends before its footer (truncated?)".into()));
+    }
+
+    let mut run_metadata = None;
+    let mut stages = Vec::new();
+    for (name, fields) in metadata {
+        if name == "run" {
+            run_metadata = Some(fields);
+        } else if let Some(stage) = name.strip_prefix(STAGE_METADATA_PREFIX) {
+            stages.push(parse_stage_metadata(path, &name, stage, &fields)?);
+        }
+    }
+    let run_metadata = run_metadata.ok_or_else(|| corrupt("no `run` metadata record: not a skinage run".into()))?;
+    if run_metadata.get("format").map(String::as_str) != Some(RUN_FORMAT) {
+        return Err(corrupt(format!(
+            "run format {:?}, expected {RUN_FORMAT}",
+            run_metadata.get("format")
+        )));
+    }
+    Ok(RecordedRun {
+        path: path.to_owned(),
+        library,
+        run_metadata,
+        stages,
+        attachments,
+        messages,
+    })
+}
+
+/// Names the chunk around byte `fed` (where reading stopped) and the topics it holds, when the
+/// summary section is intact enough to say; otherwise a plain [`RecordError::Corrupt`].
+fn locate_damage(path: &Path, bytes: &[u8], fed: usize, reason: String) -> RecordError {
+    if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
+        let fed = fed as u64;
+        if let Some(chunk) = summary.chunk_indexes.iter().find(|c| {
+            c.chunk_start_offset < fed && fed <= c.chunk_start_offset + c.chunk_length
+        }) {
+            let mut topics: Vec<String> = chunk
+                .message_index_offsets
+                .keys()
+                .filter_map(|id| summary.channels.get(id).map(|c| c.topic.clone()))
+                .collect();
+            topics.sort();
+            return RecordError::CorruptChunk {
+                path: path.to_owned(),
+                offset: chunk.chunk_start_offset,
+                reason,
+                topics,
+            };
+        }
+    }
+    RecordError::Corrupt {
+        path: path.to_owned(),
+        reason,
+    }
+}
+
+/// An attachment's CRC covers every byte of the record before it; 0 means "not computed".
+fn check_attachment_crc(record: &[u8]) -> Result<(), String> {
+    if record.len() < 4 {
+        return Err("attachment record too short".into());
+    }
+    let (body, crc) = record.split_at(record.len() - 4);
+    let stored = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
+    if stored != 0 && crc32fast::hash(body) != stored {
+        return Err("attachment CRC mismatch".into());
+    }
+    Ok(())
+}
+
+fn parse_stage_metadata(
+    path: &Path,
+    record_name: &str,
+    stage_name: &str,
+    fields: &BTreeMap<String, String>,
+) -> Result<StageRecord, RecordError> {
+    let bad = |problem: String| RecordError::BadMetadata {
+        path: path.to_owned(),
+        record: record_name.to_owned(),
+        problem,
+    };
+    let field = |key: &str| {
+        fields
+            .get(key)
+            .map(String::as_str)
+            .ok_or_else(|| bad(format!("missing field `{key}`")))
+    };
+    let digest = |key: &str| {
+        let text = field(key)?;
+        Sha256Digest::from_hex(text).ok_or_else(|| bad(format!("`{key}` is not a SHA-256 hex digest")))
+    };
+    let stage = StageId::from_name(stage_name).ok_or_else(|| bad(format!("unknown stage `{stage_name}`")))?;
+    let version = field("version")?
+        .parse::<u32>()
+        .map_err(|_| bad("`version` is not an integer".into()))?;
+    let parameters_hex = field("parameters")?;
+    if parameters_hex.len() % 2 != 0 || !parameters_hex.is_ascii() {
+        return Err(bad("`parameters` is not hex".into()));
+    }
+    let parameters = (0..parameters_hex.len() / 2)
+        .map(|k| u8::from_str_radix(&parameters_hex[2 * k..2 * k + 2], 16))
+        .collect::<Result<Vec<u8>, _>>()
+        .map_err(|_| bad("`parameters` is not hex".into()))?;
+
+    #[derive(serde::Deserialize)]
+    struct RawInput {
+        label: String,
+        sha256: String,
+    }
+    let raw_inputs: Vec<RawInput> = serde_json::from_str(field("inputs")?)
+        .map_err(|e| bad(format!("`inputs`: {e}")))?;
+    let inputs = raw_inputs
+        .into_iter()
+        .map(|i| {
+            Sha256Digest::from_hex(&i.sha256)
+                .map(|sha256| StageInput {
+                    label: i.label,
+                    sha256,
+                })
+                .ok_or_else(|| bad("an input's `sha256` is not a digest".into()))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let counts: BTreeMap<String, u64> =
+        serde_json::from_str(field("counts")?).map_err(|e| bad(format!("`counts`: {e}")))?;
+    let warnings: Vec<String> =
+        serde_json::from_str(field("warnings")?).map_err(|e| bad(format!("`warnings`: {e}")))?;
+    let wall_s = field("wall_s")?
+        .parse::<f64>()
+        .map_err(|_| bad("`wall_s` is not a number".into()))?;
+    Ok(StageRecord {
+        stage,
+        version,
+        parameters,
+        inputs,
+        key: digest("key")?,
+        output: digest("output")?,
+        counts,
+        warnings,
+        wall_s,
+    })
+}

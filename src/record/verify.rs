@@ -1,0 +1,151 @@
+//! `inspect --verify`: recompute every hash a run file states from the bytes it holds.
+
+use super::{RecordedRun, Sha256Digest};
+use crate::pipeline::{stage_key, StageId};
+use std::fmt;
+
+/// One way a run file disagrees with itself.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum VerifyFinding {
+    /// The recorded output bytes do not hash to the recorded output digest.
+    OutputMismatch {
+        stage: StageId,
+        recorded: Sha256Digest,
+        recomputed: Sha256Digest,
+    },
+    /// The key does not follow from the recorded name, version, parameters and inputs.
+    KeyMismatch {
+        stage: StageId,
+        recorded: Sha256Digest,
+        recomputed: Sha256Digest,
+    },
+    /// The output topic is missing or holds other than one message.
+    OutputMissing { stage: StageId, topic: String },
+    /// An input's recorded digest differs from the attachment or upstream output it names.
+    InputMismatch {
+        stage: StageId,
+        label: String,
+        recorded: Sha256Digest,
+        actual: Option<Sha256Digest>,
+    },
+}
+
+impl VerifyFinding {
+    pub fn stage(&self) -> StageId {
+        match self {
+            VerifyFinding::OutputMismatch { stage, .. }
+            | VerifyFinding::KeyMismatch { stage, .. }
+            | VerifyFinding::OutputMissing { stage, .. }
+            | VerifyFinding::InputMismatch { stage, .. } => *stage,
+        }
+    }
+}
+
+impl fmt::Display for VerifyFinding {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            VerifyFinding::OutputMismatch {
+                stage,
+                recorded,
+                recomputed,
+            } => write!(
+                f,
+                "stage `{}`: output bytes hash to {} but the record says {}",
+                stage.as_str(),
+                recomputed.short(),
+                recorded.short()
+            ),
+            VerifyFinding::KeyMismatch {
+                stage,
+                recorded,
+                recomputed,
+            } => write!(
+                f,
+                "stage `{}`: key recomputes to {} but the record says {}",
+                stage.as_str(),
+                recomputed.short(),
+                recorded.short()
+            ),
+            VerifyFinding::OutputMissing { stage, topic } => write!(
+                f,
+                "stage `{}`: topic {topic} does not hold exactly one output message",
+                stage.as_str()
+            ),
+            VerifyFinding::InputMismatch {
+                stage,
+                label,
+                recorded,
+                actual,
+            } => match actual {
+                Some(actual) => write!(
+                    f,
+                    "stage `{}`: input {label} is recorded as {} but the run holds {}",
+                    stage.as_str(),
+                    recorded.short(),
+                    actual.short()
+                ),
+                None => write!(
+                    f,
+                    "stage `{}`: input {label} is not in the run",
+                    stage.as_str()
+                ),
+            },
+        }
+    }
+}
+
+/// Every finding, in pipeline order; empty when the run is consistent.
+pub fn verify_run(run: &RecordedRun) -> Vec<VerifyFinding> {
+    let mut findings = Vec::new();
+    for record in &run.stages {
+        let stage = record.stage;
+        let topic = stage.canonical_topic();
+        let outputs: Vec<_> = run.messages_on(&topic).collect();
+        match outputs.as_slice() {
+            [message] => {
+                let recomputed = Sha256Digest::of(&message.data);
+                if recomputed != record.output {
+                    findings.push(VerifyFinding::OutputMismatch {
+                        stage,
+                        recorded: record.output,
+                        recomputed,
+                    });
+                }
+            }
+            _ => findings.push(VerifyFinding::OutputMissing { stage, topic }),
+        }
+        let key = stage_key(
+            stage.as_str(),
+            record.version,
+            &record.parameters,
+            &record.inputs,
+        );
+        if key != record.key {
+            findings.push(VerifyFinding::KeyMismatch {
+                stage,
+                recorded: record.key,
+                recomputed: key,
+            });
+        }
+        for input in &record.inputs {
+            let actual = if let Some(name) = input.label.strip_prefix("file:") {
+                run.attachment(name).map(|a| Sha256Digest::of(&a.data))
+            } else if let Some(name) = input.label.strip_prefix("stage:") {
+                StageId::from_name(name)
+                    .and_then(|s| run.stage(s))
+                    .map(|s| s.output)
+            } else {
+                None
+            };
+            if actual != Some(input.sha256) {
+                findings.push(VerifyFinding::InputMismatch {
+                    stage,
+                    label: input.label.clone(),
+                    recorded: input.sha256,
+                    actual,
+                });
+            }
+        }
+    }
+    findings
+}
