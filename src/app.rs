@@ -123,9 +123,10 @@ fn inspect_json(run: &RecordedRun) -> serde_json::Value {
     let mut topics: std::collections::BTreeMap<&str, (usize, &str, Option<&str>)> =
         std::collections::BTreeMap::new();
     for m in &run.messages {
-        let entry = topics
-            .entry(&m.topic)
-            .or_insert((0, &m.message_encoding, m.schema_name.as_deref()));
+        let entry =
+            topics
+                .entry(&m.topic)
+                .or_insert((0, &m.message_encoding, m.schema_name.as_deref()));
         entry.0 += 1;
     }
     let topics: Vec<serde_json::Value> = topics

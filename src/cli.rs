@@ -5,7 +5,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "skinage", version, about = "Estimate how a face ages by simulating its skin")]
+#[command(
+    name = "skinage",
+    version,
+    about = "Estimate how a face ages by simulating its skin"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

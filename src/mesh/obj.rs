@@ -56,10 +56,42 @@ impl LoadOptions {
 
 /// Statements of the OBJ specification that carry nothing a face needs; they are skipped.
 const IGNORED_STATEMENTS: &[&str] = &[
-    "vn", "vp", "l", "p", "g", "o", "s", "mg", "usemtl", "mtllib", "usemap", "maplib", "cstype",
-    "deg", "bmat", "step", "curv", "curv2", "surf", "parm", "trim", "hole", "scrv", "sp", "end",
-    "con", "lod", "shadow_obj", "trace_obj", "ctech", "stech", "bevel", "c_interp", "d_interp",
-    "call", "csh",
+    "vn",
+    "vp",
+    "l",
+    "p",
+    "g",
+    "o",
+    "s",
+    "mg",
+    "usemtl",
+    "mtllib",
+    "usemap",
+    "maplib",
+    "cstype",
+    "deg",
+    "bmat",
+    "step",
+    "curv",
+    "curv2",
+    "surf",
+    "parm",
+    "trim",
+    "hole",
+    "scrv",
+    "sp",
+    "end",
+    "con",
+    "lod",
+    "shadow_obj",
+    "trace_obj",
+    "ctech",
+    "stech",
+    "bevel",
+    "c_interp",
+    "d_interp",
+    "call",
+    "csh",
 ];
 
 struct FaceCorner {
@@ -86,7 +118,10 @@ pub fn load_obj(path: &Path, options: LoadOptions) -> Result<(FaceMesh, MeshRepo
     })?;
     let text = std::str::from_utf8(&bytes).map_err(|e| MeshError::NotObj {
         path: path.to_owned(),
-        reason: format!("not UTF-8 text (invalid byte at offset {})", e.valid_up_to()),
+        reason: format!(
+            "not UTF-8 text (invalid byte at offset {})",
+            e.valid_up_to()
+        ),
     })?;
     parse_obj(path, text, options)
 }
@@ -129,7 +164,11 @@ fn parse_index(path: &Path, line: usize, token: &str) -> Result<i64, MeshError> 
     match token.parse::<i64>() {
         Ok(0) => Err(bad(path, line, "index 0 (OBJ indices start at 1)")),
         Ok(i) => Ok(i),
-        Err(_) => Err(bad(path, line, format!("expected an index, found `{token}`"))),
+        Err(_) => Err(bad(
+            path,
+            line,
+            format!("expected an index, found `{token}`"),
+        )),
     }
 }
 
@@ -197,10 +236,17 @@ fn scan(path: &Path, text: &str) -> Result<ObjScan, MeshError> {
                 if scan.positions.is_empty() && scan.face_count == 0 {
                     return Err(MeshError::NotObj {
                         path: path.to_owned(),
-                        reason: format!("line {line} starts with `{}`, which is no OBJ statement", truncate(other)),
+                        reason: format!(
+                            "line {line} starts with `{}`, which is no OBJ statement",
+                            truncate(other)
+                        ),
                     });
                 }
-                return Err(bad(path, line, format!("unknown statement `{}`", truncate(other))));
+                return Err(bad(
+                    path,
+                    line,
+                    format!("unknown statement `{}`", truncate(other)),
+                ));
             }
         }
     }
@@ -291,7 +337,6 @@ fn parse_with_tobj(path: &Path, text: &str) -> Result<Vec<[TriangleCorner; 3]>, 
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut reader = std::io::BufReader::new(text.as_bytes());
     let (models, _materials) =
@@ -369,7 +414,11 @@ fn build_mesh(
             continue;
         }
         record_triangles.push(records);
-        texcoords.push(triangle.each_ref().map(|c| Point2::new(c.texcoord[0], c.texcoord[1])));
+        texcoords.push(
+            triangle
+                .each_ref()
+                .map(|c| Point2::new(c.texcoord[0], c.texcoord[1])),
+        );
     }
 
     // Compact to the records faces use, keeping file order.
@@ -391,8 +440,7 @@ fn build_mesh(
             vertex_positions_m.push(Point3::new(x * metres, y * metres, z * metres));
         }
     }
-    report.unused_vertices_dropped =
-        first_record_of.len() - record_of_vertex.len();
+    report.unused_vertices_dropped = first_record_of.len() - record_of_vertex.len();
 
     let triangle_vertices: Vec<[VertexId; 3]> = record_triangles
         .iter()

@@ -25,8 +25,11 @@ pub fn subdivide(mesh: &FaceMesh, levels: u32) -> FaceMesh {
 }
 
 fn subdivide_once(mesh: &FaceMesh) -> FaceMesh {
-    let position_triangles: Vec<[u32; 3]> =
-        mesh.triangle_vertices.iter().map(|t| t.map(|v| v.0)).collect();
+    let position_triangles: Vec<[u32; 3]> = mesh
+        .triangle_vertices
+        .iter()
+        .map(|t| t.map(|v| v.0))
+        .collect();
     let positions: Vec<[f64; 3]> = mesh
         .vertex_positions_m
         .iter()
@@ -42,10 +45,7 @@ fn subdivide_once(mesh: &FaceMesh) -> FaceMesh {
             .iter()
             .map(|&[x, y, z]| Point3::new(x, y, z))
             .collect(),
-        triangle_vertices: refined_triangles
-            .iter()
-            .map(|t| t.map(VertexId))
-            .collect(),
+        triangle_vertices: refined_triangles.iter().map(|t| t.map(VertexId)).collect(),
         corner_texcoords: refined_uv_triangles
             .iter()
             .map(|t| t.map(|i| Point2::new(refined_uvs[i as usize][0], refined_uvs[i as usize][1])))

@@ -53,8 +53,8 @@ pub fn vertex_areas_m2(mesh: &FaceMesh) -> Vec<f64> {
 
 pub(super) fn run_face_stage(face: &FaceSpec) -> Result<StageResult<FaceStageOutput>, MeshError> {
     let (loaded, report) = mesh::load_obj(&face.mesh_path, face.load)?;
-    let refined_triangles =
-        (loaded.triangle_count() as u64).saturating_mul(4u64.saturating_pow(face.subdivision_levels));
+    let refined_triangles = (loaded.triangle_count() as u64)
+        .saturating_mul(4u64.saturating_pow(face.subdivision_levels));
     if refined_triangles > MAX_REFINED_TRIANGLES {
         return Err(MeshError::TooFine {
             path: face.mesh_path.clone(),
@@ -108,7 +108,9 @@ fn mesh_view(mesh: &FaceMesh) -> ViewMessage {
     let areas_mm2: Vec<f64> = vertex_areas_m2(mesh).iter().map(|a| a * 1e6).collect();
     let (lo, hi) = areas_mm2
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| (lo.min(a), hi.max(a)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| {
+            (lo.min(a), hi.max(a))
+        });
     let span = (hi - lo).max(f64::MIN_POSITIVE);
     let colors: Vec<_> = areas_mm2
         .iter()

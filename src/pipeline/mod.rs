@@ -12,7 +12,9 @@ pub use face::{face_parameters_bytes, FaceStageOutput};
 pub use stage::{stage_key, StageId, StageInput, StageRecord};
 
 use crate::mesh::MeshError;
-use crate::record::{CanonicalEncode, InputAttachment, RunLog, Sha256Digest, StageLog, ViewMessage};
+use crate::record::{
+    CanonicalEncode, InputAttachment, RunLog, Sha256Digest, StageLog, ViewMessage,
+};
 use crate::scene::Scene;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -75,7 +77,12 @@ fn file_name(path: &Path) -> String {
 }
 
 fn media_type(path: &Path) -> &'static str {
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("obj") => "model/obj",
         Some("jpg" | "jpeg") => "image/jpeg",
         Some("png") => "image/png",
@@ -118,13 +125,28 @@ fn input_attachments(scene: &Scene) -> Result<Vec<InputAttachment>, PipelineErro
 fn run_metadata(scene: &Scene) -> BTreeMap<String, String> {
     let mut metadata = BTreeMap::from([
         ("tool".to_owned(), "skinage".to_owned()),
-        ("tool_version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
+        (
+            "tool_version".to_owned(),
+            env!("CARGO_PKG_VERSION").to_owned(),
+        ),
         ("scene_name".to_owned(), scene.name.clone()),
         ("scene_file".to_owned(), file_name(&scene.source_path)),
-        ("face_mesh_file".to_owned(), file_name(&scene.face.mesh_path)),
-        ("face_unit".to_owned(), scene.face.load.unit.as_str().to_owned()),
-        ("face_scale".to_owned(), format!("{:?}", scene.face.load.scale)),
-        ("units".to_owned(), "SI: metres, seconds, pascals".to_owned()),
+        (
+            "face_mesh_file".to_owned(),
+            file_name(&scene.face.mesh_path),
+        ),
+        (
+            "face_unit".to_owned(),
+            scene.face.load.unit.as_str().to_owned(),
+        ),
+        (
+            "face_scale".to_owned(),
+            format!("{:?}", scene.face.load.scale),
+        ),
+        (
+            "units".to_owned(),
+            "SI: metres, seconds, pascals".to_owned(),
+        ),
     ]);
     if let Some(texture) = &scene.face.texture_path {
         metadata.insert("face_texture_file".to_owned(), file_name(texture));

@@ -222,10 +222,7 @@ impl<'a> CanonicalReader<'a> {
     /// Requires that every byte was read.
     pub fn finish(self) -> Result<(), DecodeError> {
         if self.offset != self.bytes.len() {
-            return Err(self.error(format!(
-                "{} trailing bytes",
-                self.bytes.len() - self.offset
-            )));
+            return Err(self.error(format!("{} trailing bytes", self.bytes.len() - self.offset)));
         }
         Ok(())
     }

@@ -46,7 +46,9 @@ fn array_of(items: Value) -> Value {
 }
 
 fn time_schema() -> Value {
-    object(json!({"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}))
+    object(
+        json!({"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}),
+    )
 }
 
 fn vector3_schema() -> Value {
@@ -271,7 +273,8 @@ pub fn colored_mesh_scene_update(mesh: &ColoredMesh<'_>) -> Vec<u8> {
             models: [],
         }],
     };
-    serde_json::to_vec(&update).expect("serialising plain structs of numbers and strings cannot fail")
+    serde_json::to_vec(&update)
+        .expect("serialising plain structs of numbers and strings cannot fail")
 }
 
 /// A perceptually ordered colour ramp (viridis, sampled at 9 stops) for t in [0, 1].
@@ -284,10 +287,14 @@ pub fn viridis(t: f64) -> Color {
         [0.128, 0.567, 0.551],
         [0.135, 0.659, 0.518],
         [0.267, 0.749, 0.441],
-        [0.478, 0.821, 0.318],
+        [0.4775, 0.8214, 0.3182],
         [0.993, 0.906, 0.144],
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let x = t * (STOPS.len() - 1) as f64;
     let i = (x.floor() as usize).min(STOPS.len() - 2);
     let f = (x - i as f64) as f32;

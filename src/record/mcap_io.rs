@@ -58,7 +58,11 @@ pub enum RecordError {
         source: std::io::Error,
     },
     #[error("{path}: the run file is {bytes} bytes, over the limit of {limit}")]
-    TooLarge { path: PathBuf, bytes: u64, limit: u64 },
+    TooLarge {
+        path: PathBuf,
+        bytes: u64,
+        limit: u64,
+    },
     #[error("{path}: not a readable MCAP run file: {reason}")]
     Corrupt { path: PathBuf, reason: String },
     #[error("{path}: the chunk at byte {offset} is damaged ({reason}); it holds topics {}", topics.join(", "))]
@@ -97,10 +101,20 @@ fn stage_metadata(record: &StageRecord, topic: &str) -> BTreeMap<String, String>
         ("output_topic".into(), topic.into()),
         (
             "parameters".into(),
-            record.parameters.iter().map(|b| format!("{b:02x}")).collect(),
+            record
+                .parameters
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect(),
         ),
-        ("parameters_sha256".into(), record.parameters_sha256().to_hex()),
-        ("inputs".into(), serde_json::Value::Array(inputs).to_string()),
+        (
+            "parameters_sha256".into(),
+            record.parameters_sha256().to_hex(),
+        ),
+        (
+            "inputs".into(),
+            serde_json::Value::Array(inputs).to_string(),
+        ),
         (
             "counts".into(),
             serde_json::to_string(&record.counts).unwrap_or_default(),
@@ -257,7 +271,8 @@ impl RecordedRun {
     }
 }
 
-/// Reads a whole run file, checking every CRC (chunks, data section, summary, attachments).
+/// Reads a whole run file, checking every CRC: chunks (before decompressing them), data section,
+/// summary section, and attachments (which `mcap::parse_record` checks).
 pub fn read_run(path: &Path) -> Result<RecordedRun, RecordError> {
     let unreadable = |source| RecordError::Unreadable {
         path: path.to_owned(),
@@ -318,9 +333,6 @@ pub fn decode_run(path: &Path, bytes: &[u8]) -> Result<RecordedRun, RecordError>
                 fed += n;
             }
             LinearReadEvent::Record { data, opcode } => {
-                if opcode == mcap::records::op::ATTACHMENT {
-                    check_attachment_crc(data).map_err(&corrupt)?;
-                }
                 match mcap::parse_record(opcode, data).map_err(|e| corrupt(e.to_string()))? {
                     Record::Header(h) => library = h.library,
                     Record::Schema { header, .. } => {
@@ -338,7 +350,10 @@ pub fn decode_run(path: &Path, bytes: &[u8]) -> Result<RecordedRun, RecordError>
                     }
                     Record::Message { header, data } => {
                         let channel = channels.get(&header.channel_id).ok_or_else(|| {
-                            corrupt(format!("message on undeclared channel {}", header.channel_id))
+                            corrupt(format!(
+                                "message on undeclared channel {}",
+                                header.channel_id
+                            ))
                         })?;
                         messages.push(RecordedMessage {
                             topic: channel.topic.clone(),
@@ -363,7 +378,9 @@ pub fn decode_run(path: &Path, bytes: &[u8]) -> Result<RecordedRun, RecordError>
         }
     }
     if !saw_footer {
-        return Err(corrupt("the file ends before its footer (truncated?)".into()));
+        return Err(corrupt(
+            "the file ends before its footer (truncated?)".into(),
+        ));
     }
 
     let mut run_metadata = None;
@@ -375,7 +392,8 @@ pub fn decode_run(path: &Path, bytes: &[u8]) -> Result<RecordedRun, RecordError>
             stages.push(parse_stage_metadata(path, &name, stage, &fields)?);
         }
     }
-    let run_metadata = run_metadata.ok_or_else(|| corrupt("no `run` metadata record: not a skinage run".into()))?;
+    let run_metadata = run_metadata
+        .ok_or_else(|| corrupt("no `run` metadata record: not a skinage run".into()))?;
     if run_metadata.get("format").map(String::as_str) != Some(RUN_FORMAT) {
         return Err(corrupt(format!(
             "run format {:?}, expected {RUN_FORMAT}",
@@ -397,9 +415,11 @@ pub fn decode_run(path: &Path, bytes: &[u8]) -> Result<RecordedRun, RecordError>
 fn locate_damage(path: &Path, bytes: &[u8], fed: usize, reason: String) -> RecordError {
     if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
         let fed = fed as u64;
-        if let Some(chunk) = summary.chunk_indexes.iter().find(|c| {
-            c.chunk_start_offset < fed && fed <= c.chunk_start_offset + c.chunk_length
-        }) {
+        if let Some(chunk) = summary
+            .chunk_indexes
+            .iter()
+            .find(|c| c.chunk_start_offset < fed && fed <= c.chunk_start_offset + c.chunk_length)
+        {
             let mut topics: Vec<String> = chunk
                 .message_index_offsets
                 .keys()
@@ -418,19 +438,6 @@ fn locate_damage(path: &Path, bytes: &[u8], fed: usize, reason: String) -> Recor
         path: path.to_owned(),
         reason,
     }
-}
-
-/// An attachment's CRC covers every byte of the record before it; 0 means "not computed".
-fn check_attachment_crc(record: &[u8]) -> Result<(), String> {
-    if record.len() < 4 {
-        return Err("attachment record too short".into());
-    }
-    let (body, crc) = record.split_at(record.len() - 4);
-    let stored = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
-    if stored != 0 && crc32fast::hash(body) != stored {
-        return Err("attachment CRC mismatch".into());
-    }
-    Ok(())
 }
 
 fn parse_stage_metadata(
@@ -452,9 +459,11 @@ fn parse_stage_metadata(
     };
     let digest = |key: &str| {
         let text = field(key)?;
-        Sha256Digest::from_hex(text).ok_or_else(|| bad(format!("`{key}` is not a SHA-256 hex digest")))
+        Sha256Digest::from_hex(text)
+            .ok_or_else(|| bad(format!("`{key}` is not a SHA-256 hex digest")))
     };
-    let stage = StageId::from_name(stage_name).ok_or_else(|| bad(format!("unknown stage `{stage_name}`")))?;
+    let stage = StageId::from_name(stage_name)
+        .ok_or_else(|| bad(format!("unknown stage `{stage_name}`")))?;
     let version = field("version")?
         .parse::<u32>()
         .map_err(|_| bad("`version` is not an integer".into()))?;
@@ -472,8 +481,8 @@ fn parse_stage_metadata(
         label: String,
         sha256: String,
     }
-    let raw_inputs: Vec<RawInput> = serde_json::from_str(field("inputs")?)
-        .map_err(|e| bad(format!("`inputs`: {e}")))?;
+    let raw_inputs: Vec<RawInput> =
+        serde_json::from_str(field("inputs")?).map_err(|e| bad(format!("`inputs`: {e}")))?;
     let inputs = raw_inputs
         .into_iter()
         .map(|i| {

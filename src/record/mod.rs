@@ -26,8 +26,8 @@ mod verify;
 pub use atomic::write_file_atomically;
 pub use canonical::{CanonicalEncode, CanonicalReader, CanonicalWriter, DecodeError, Sha256Digest};
 pub use mcap_io::{
-    read_run, write_run, RecordError, RecordedAttachment, RecordedMessage, RecordedRun,
-    CANONICAL_ENCODING, MAX_RECORD_BYTES, MAX_RUN_FILE_BYTES,
+    decode_run, encode_run, read_run, write_run, RecordError, RecordedAttachment, RecordedMessage,
+    RecordedRun, CANONICAL_ENCODING, MAX_RECORD_BYTES, MAX_RUN_FILE_BYTES,
 };
 pub use verify::{verify_run, VerifyFinding};
 

@@ -1,0 +1,79 @@
+//! The same inputs give the same stage hashes, on every run and for every thread count, and the
+//! same run-file bytes once the wall times (the one field that may differ) are equal.
+
+mod common;
+
+use common::*;
+use skinage::pipeline;
+use skinage::record::{encode_run, RunLog};
+use skinage::scene::Scene;
+
+fn run_with_threads(scene: &Scene, threads: usize) -> RunLog {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| pipeline::run(scene)).unwrap()
+}
+
+fn without_wall_times(mut log: RunLog) -> RunLog {
+    for stage in &mut log.stages {
+        stage.record.wall_s = 0.0;
+    }
+    log
+}
+
+#[test]
+fn thread_count_does_not_change_any_digest_or_byte() {
+    for scene in ["canonical_refined.toml", "default.toml"] {
+        let scene = Scene::load(&pipelines().join(scene)).unwrap();
+        let reference = without_wall_times(run_with_threads(&scene, 1));
+        for threads in [2, 8] {
+            let other = without_wall_times(run_with_threads(&scene, threads));
+            for (a, b) in reference.stages.iter().zip(&other.stages) {
+                assert_eq!(a.record.output, b.record.output, "{threads} threads");
+                assert_eq!(a.record.key, b.record.key);
+            }
+            assert_eq!(encode_run(&reference).unwrap(), encode_run(&other).unwrap());
+        }
+    }
+}
+
+/// The binary, by hand's equivalent: two runs of the default scene, and 1 against 2 threads,
+/// report identical stage output hashes through `inspect --json`.
+#[test]
+fn cli_runs_agree_across_repeats_and_thread_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = pipelines().join("default.toml");
+    let mut outputs = Vec::new();
+    for (name, threads) in [("a", "1"), ("b", "2"), ("c", "2")] {
+        let out = dir.path().join(format!("{name}.mcap"));
+        let run = skinage(&[
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            threads,
+        ]);
+        assert!(run.status.success(), "{}", stderr(&run));
+        let inspect = skinage(&["inspect", out.to_str().unwrap(), "--json"]);
+        assert!(inspect.status.success(), "{}", stderr(&inspect));
+        let json: serde_json::Value = serde_json::from_slice(&inspect.stdout).unwrap();
+        let stages: Vec<(String, String)> = json["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| {
+                (
+                    s["key"].as_str().unwrap().to_owned(),
+                    s["output"].as_str().unwrap().to_owned(),
+                )
+            })
+            .collect();
+        assert!(!stages.is_empty());
+        outputs.push(stages);
+    }
+    assert_eq!(outputs[0], outputs[1]);
+    assert_eq!(outputs[1], outputs[2]);
+}

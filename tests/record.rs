@@ -1,0 +1,259 @@
+//! Run files: read back whole by the mcap crate's own reader, payloads compared one by one,
+//! every CRC checked; `inspect --verify` passes on a good run and names the stage on a bad one.
+
+mod common;
+
+use common::*;
+use mcap::read::{MessageStream, Options};
+use skinage::mesh::FaceMesh;
+use skinage::pipeline::{self, StageId};
+use skinage::record::{self, read_run, verify_run, CanonicalEncode, Sha256Digest, VerifyFinding};
+use skinage::scene::Scene;
+
+fn canonical_scene() -> Scene {
+    Scene::load(&pipelines().join("canonical.toml")).unwrap()
+}
+
+#[test]
+fn the_mcap_crate_reads_every_record_back_with_crcs_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let scene = Scene::load(&pipelines().join("default.toml")).unwrap();
+    let log = pipeline::run(&scene).unwrap();
+    record::write_run(&path, &log).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+
+    // Messages, through the crate's stream reader with chunk CRC validation.
+    let messages: Vec<_> =
+        MessageStream::new_with_options(&bytes, Options::ValidateChunkCrcs.into())
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+    let face = log.stage(StageId::Face).unwrap();
+    let canonical: Vec<_> = messages
+        .iter()
+        .filter(|m| m.channel.topic == "/face/canonical")
+        .collect();
+    assert_eq!(canonical.len(), 1);
+    assert_eq!(canonical[0].data.as_ref(), face.canonical_output.as_slice());
+    assert_eq!(Sha256Digest::of(&canonical[0].data), face.record.output);
+    let decoded = FaceMesh::from_canonical(&canonical[0].data).unwrap();
+    assert_eq!(
+        decoded.canonical_bytes(),
+        face.canonical_output,
+        "bit-exact round trip"
+    );
+    let view: Vec<_> = messages
+        .iter()
+        .filter(|m| m.channel.topic == "/face/mesh")
+        .collect();
+    assert_eq!(view.len(), 1);
+    assert_eq!(
+        view[0].channel.schema.as_ref().unwrap().name,
+        "foxglove.SceneUpdate"
+    );
+    let json: serde_json::Value = serde_json::from_slice(&view[0].data).unwrap();
+    let triangles = &json["entities"][0]["triangles"][0];
+    assert_eq!(
+        triangles["points"].as_array().unwrap().len(),
+        decoded.vertex_count()
+    );
+    assert_eq!(
+        triangles["indices"].as_array().unwrap().len(),
+        3 * decoded.triangle_count()
+    );
+
+    // Summary, attachments and metadata through the crate's indexed readers.
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut names = Vec::new();
+    for index in &summary.attachment_indexes {
+        let attachment = mcap::read::attachment(&bytes, index).unwrap();
+        let original = log
+            .attachments
+            .iter()
+            .find(|a| a.name == attachment.name)
+            .unwrap();
+        assert_eq!(attachment.data.as_ref(), original.bytes.as_slice());
+        names.push(attachment.name.clone());
+    }
+    assert_eq!(names, ["scene", "face.mesh", "face.texture"]);
+    let metadata: Vec<String> = summary
+        .metadata_indexes
+        .iter()
+        .map(|i| mcap::read::metadata(&bytes, i).unwrap().name)
+        .collect();
+    assert_eq!(metadata, ["run", "stage.face"]);
+    assert_eq!(summary.stats.unwrap().message_count, 2);
+
+    // And our own reader agrees.
+    let recorded = read_run(&path).unwrap();
+    assert_eq!(recorded.stages[0].output, face.record.output);
+    assert_eq!(recorded.stages[0].counts, face.record.counts);
+    assert!(verify_run(&recorded).is_empty());
+    assert_eq!(recorded.library, "skinage 0.1.0");
+}
+
+/// A payload changed after hashing, written with valid CRCs: only the hash can tell.
+#[test]
+fn verify_recomputes_hashes_and_names_the_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut log = pipeline::run(&canonical_scene()).unwrap();
+    log.stages[0].canonical_output[100] ^= 1;
+    let path = dir.path().join("tampered.mcap");
+    record::write_run(&path, &log).unwrap();
+    let findings = verify_run(&read_run(&path).unwrap());
+    assert!(
+        matches!(
+            findings.as_slice(),
+            [VerifyFinding::OutputMismatch {
+                stage: StageId::Face,
+                ..
+            }]
+        ),
+        "{findings:?}"
+    );
+
+    let mut log = pipeline::run(&canonical_scene()).unwrap();
+    log.stages[0].record.parameters[20] ^= 1;
+    record::write_run(&path, &log).unwrap();
+    let findings = verify_run(&read_run(&path).unwrap());
+    assert!(
+        matches!(
+            findings.as_slice(),
+            [VerifyFinding::KeyMismatch {
+                stage: StageId::Face,
+                ..
+            }]
+        ),
+        "{findings:?}"
+    );
+
+    let mut log = pipeline::run(&canonical_scene()).unwrap();
+    log.attachments[1].bytes.push(b'\n');
+    record::write_run(&path, &log).unwrap();
+    let findings = verify_run(&read_run(&path).unwrap());
+    assert!(
+        matches!(
+            findings.as_slice(),
+            [VerifyFinding::InputMismatch {
+                stage: StageId::Face,
+                ..
+            }]
+        ),
+        "{findings:?}"
+    );
+
+    let output = skinage(&["inspect", path.to_str().unwrap(), "--verify"]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(
+        stderr(&output).contains("stage `face`"),
+        "{}",
+        stderr(&output)
+    );
+}
+
+/// The CLI on a real file: `--verify` passes, then one byte inside the chunk that holds the
+/// stage's payload is changed, and `--verify` fails naming the stage.
+#[test]
+fn inspect_verify_fails_naming_the_stage_when_a_payload_byte_changes() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let scene = pipelines().join("canonical.toml");
+    let run = skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let good = skinage(&["inspect", path.to_str().unwrap(), "--verify"]);
+    assert_eq!(good.status.code(), Some(0), "{}", stderr(&good));
+    assert!(stdout(&good).contains("face"));
+
+    let mut bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let chunk = &summary.chunk_indexes[0];
+    let middle = (chunk.chunk_start_offset + chunk.chunk_length / 2) as usize;
+    bytes[middle] ^= 0x40;
+    let bad = dir.path().join("flipped.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let output = skinage(&["inspect", bad.to_str().unwrap(), "--verify"]);
+    assert_eq!(output.status.code(), Some(1), "{}", stderr(&output));
+    let message = stderr(&output);
+    assert!(message.contains("face"), "{message}");
+    assert!(message.contains("flipped.mcap"), "{message}");
+    // Without --verify the damage is an error naming the file and the chunk.
+    let output = skinage(&["inspect", bad.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("chunk"), "{}", stderr(&output));
+}
+
+#[test]
+fn export_writes_the_recorded_mesh_as_obj() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let scene = pipelines().join("canonical_refined.toml");
+    assert!(skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        path.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let export = dir.path().join("export");
+    let output = skinage(&[
+        "inspect",
+        path.to_str().unwrap(),
+        "--export",
+        export.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let (mesh, _) = skinage::mesh::load_obj(
+        &export.join("face.obj"),
+        skinage::mesh::LoadOptions {
+            unit: skinage::mesh::LengthUnit::M,
+            scale: 1.0,
+        },
+    )
+    .unwrap();
+    let recorded = read_run(&path).unwrap();
+    assert_eq!(mesh.canonical_digest(), recorded.stages[0].output);
+    assert_eq!(mesh.triangle_count(), 14368);
+}
+
+#[test]
+fn face_override_replaces_the_mesh_and_drops_the_texture() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let scene = pipelines().join("default.toml");
+    let face = pipelines().join("faces/ict_facekit/ict_skin_random00.obj");
+    let output = skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--face",
+        face.to_str().unwrap(),
+        "--unit",
+        "cm",
+        "--scale",
+        "1",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let recorded = read_run(&path).unwrap();
+    assert_eq!(recorded.stages[0].counts["triangles"], 22288);
+    assert!(recorded.attachment("face.texture").is_none());
+    assert_eq!(
+        recorded.run_metadata["face_mesh_file"],
+        "ict_skin_random00.obj"
+    );
+    let (lo, hi) =
+        FaceMesh::from_canonical(&recorded.messages_on("/face/canonical").next().unwrap().data)
+            .unwrap()
+            .bounds_m();
+    assert!(
+        (hi.y - lo.y - 0.3321).abs() < 1e-3,
+        "README: y −18.93 to 14.28 cm"
+    );
+}
