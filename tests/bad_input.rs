@@ -277,3 +277,40 @@ fn truncated_or_foreign_run_files_are_refused_by_inspect() {
     assert_eq!(output.status.code(), Some(2));
     assert!(stderr(&output).contains("absent.mcap"));
 }
+
+/// A damaged run file never panics the reader: each of 300 single-byte changes spread over the
+/// file is either refused with an error or, where a CRC cannot see it (the few unchecked bytes
+/// such as record padding), still read back and verified.
+#[test]
+fn single_byte_damage_anywhere_is_refused_or_verified_never_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = skinage::scene::Scene::load(&pipelines().join("canonical.toml")).unwrap();
+    let log = skinage::pipeline::run(&scene).unwrap();
+    let bytes = skinage::record::encode_run(&log).unwrap();
+    let path = dir.path().join("damaged.mcap");
+    let mut accepted = 0;
+    for k in 0..300 {
+        let mut damaged = bytes.clone();
+        let at = k * (bytes.len() - 1) / 299;
+        damaged[at] ^= 0x5a;
+        match skinage::record::decode_run(&path, &damaged) {
+            Err(e) => assert!(e.to_string().contains("damaged.mcap"), "{e}"),
+            Ok(run) => {
+                accepted += 1;
+                let findings = skinage::record::verify_run(&run);
+                let intact = run
+                    .stages
+                    .iter()
+                    .all(|s| s.output == log.stages[0].record.output);
+                // Accepted and consistent means the stage data came through unchanged.
+                if findings.is_empty() {
+                    assert!(intact, "byte {at}");
+                }
+            }
+        }
+    }
+    assert!(
+        accepted < 30,
+        "{accepted} of 300 damaged files were accepted"
+    );
+}
