@@ -4,6 +4,7 @@ use crate::cli::{Cli, Command};
 use crate::mesh::FaceMesh;
 use crate::pipeline::{self, StageId, StageRecord};
 use crate::record::{self, RecordError, RecordedRun, VerifyFinding};
+use crate::render;
 use crate::scene::Scene;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -24,9 +25,17 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             face,
             unit,
             scale,
+            landmarks,
             out,
             threads,
-        } => run_command(&scene, face, unit.map(Into::into), scale, out, threads),
+        } => run_command(&scene, face, unit.map(Into::into), scale, landmarks, out, threads),
+        Command::Overlay {
+            scene,
+            face,
+            unit,
+            landmarks,
+            out,
+        } => overlay_command(&scene, face, unit.map(Into::into), landmarks, out),
         Command::Inspect {
             run,
             json,
@@ -52,12 +61,13 @@ fn run_command(
     face: Option<PathBuf>,
     unit: Option<crate::mesh::LengthUnit>,
     scale: Option<f64>,
+    landmarks: Option<PathBuf>,
     out: Option<PathBuf>,
     threads: Option<usize>,
 ) -> Result<Outcome> {
     let mut scene = Scene::load(scene_path)?;
     if let Some(face) = face {
-        scene = scene.with_face(face, unit, scale)?;
+        scene = scene.with_face(face, unit, scale, landmarks)?;
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scene.name)));
     let pool = thread_pool(threads)?;
@@ -69,6 +79,36 @@ fn run_command(
             println!("    warning: {warning}");
         }
     }
+    println!("wrote {}", out.display());
+    Ok(Outcome::Success)
+}
+
+fn overlay_command(
+    scene_path: &Path,
+    face: Option<PathBuf>,
+    unit: Option<crate::mesh::LengthUnit>,
+    landmarks: Option<PathBuf>,
+    out: Option<PathBuf>,
+) -> Result<Outcome> {
+    let mut scene = Scene::load(scene_path)?;
+    if let Some(face) = face {
+        scene = scene.with_face(face, unit, None, landmarks)?;
+    }
+    if scene.atlas_path.is_none() {
+        bail!("{}: the scene has no [anatomy] section, so there are no muscles to draw", scene_path.display());
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-muscles.png", scene.name)));
+    let products = pipeline::run_products(&scene)?;
+    let muscles = products.muscles.context("the muscles stage did not run")?;
+    let texture = scene
+        .face
+        .texture_path
+        .as_deref()
+        .map(|path| render::Texture::load(path).with_context(|| format!("{}: cannot decode the texture", path.display())))
+        .transpose()?;
+    let views = [render::OverlayView { yaw_deg: 0.0 }, render::OverlayView { yaw_deg: 35.0 }];
+    let image = render::render_muscle_overlay(&products.face, texture.as_ref(), &muscles, &views, 640, 720);
+    render::write_png(&out, &image).with_context(|| format!("cannot write {}", out.display()))?;
     println!("wrote {}", out.display());
     Ok(Outcome::Success)
 }
@@ -224,6 +264,7 @@ fn export_meshes(run: &RecordedRun, folder: &Path) -> Result<()> {
         let mesh = match record.stage {
             StageId::Face => FaceMesh::from_canonical(&message.data)
                 .with_context(|| format!("{}: stage `face` output", run.path.display()))?,
+            StageId::Anatomy | StageId::Muscles => continue,
         };
         let file = folder.join(format!("{}.obj", record.stage.as_str()));
         let comment = format!(

@@ -47,12 +47,32 @@ pub enum Command {
         /// Extra scale of the --face file (default: the scene's).
         #[arg(long, requires = "face")]
         scale: Option<f64>,
+        /// Landmark file of the --face mesh (default: <face stem>.landmarks.toml beside it).
+        #[arg(long, requires = "face")]
+        landmarks: Option<PathBuf>,
         /// Output run file (default: out/<scene name>.mcap).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: all cores). Results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
+    },
+    /// Draw the face with its muscle patches, coloured by muscle (front and three-quarter views).
+    Overlay {
+        /// Scene file (TOML) with an `[anatomy]` section.
+        scene: PathBuf,
+        /// Replace the scene's face mesh (as for `run`).
+        #[arg(long)]
+        face: Option<PathBuf>,
+        /// Length unit of the --face file (default: the scene's).
+        #[arg(long, value_enum, requires = "face")]
+        unit: Option<UnitArg>,
+        /// Landmark file of the --face mesh (default: <face stem>.landmarks.toml beside it).
+        #[arg(long, requires = "face")]
+        landmarks: Option<PathBuf>,
+        /// Output PNG (default: out/<scene name>-muscles.png).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// List a run's stages, counts and hashes; verify or export what it holds.
     Inspect {

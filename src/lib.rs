@@ -26,9 +26,13 @@
 //! SI inside: metres, seconds, kilograms, pascals. Field names carry their unit (`_m`, `_m2`,
 //! `_s`, `_ns`). Texture coordinates are dimensionless (OBJ convention, v up).
 
+pub mod anatomy;
 pub mod app;
 pub mod cli;
 pub mod mesh;
+pub mod muscles;
 pub mod pipeline;
+pub mod render;
 pub mod record;
 pub mod scene;
+pub mod geometry;

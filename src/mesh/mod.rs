@@ -17,13 +17,15 @@ mod canonical;
 mod obj;
 mod subdivide;
 mod topology;
+mod uv_locator;
 
 pub use canonical::FACE_MESH_FORMAT;
 pub use obj::{load_obj, parse_obj, LengthUnit, LoadOptions};
 pub use subdivide::subdivide;
 pub use topology::{edge_triangle_counts, EdgeKey};
+pub use uv_locator::UvLocator;
 
-use nalgebra::{Point2, Point3};
+use nalgebra::{Point2, Point3, Vector3};
 use std::path::PathBuf;
 
 /// Index of a welded vertex in [`FaceMesh::vertex_positions_m`].
@@ -203,6 +205,23 @@ impl FaceMesh {
             }
         }
         (lo, hi)
+    }
+
+    /// Unit vertex normals: the area-weighted sum of the normals of the triangles around each
+    /// vertex (outward for the counter-clockwise winding of the files). A vertex whose triangles
+    /// cancel out gets +Z, the direction every shipped face looks.
+    pub fn vertex_normals(&self) -> Vec<Vector3<f64>> {
+        let mut sums = vec![Vector3::zeros(); self.vertex_count()];
+        for t in 0..self.triangle_count() {
+            let [a, b, c] = self.triangle_points(TriangleId(t as u32));
+            let twice_area_normal = (b - a).cross(&(c - a));
+            for v in self.triangle_vertices[t] {
+                sums[v.index()] += twice_area_normal;
+            }
+        }
+        sums.into_iter()
+            .map(|n| n.try_normalize(0.0).unwrap_or_else(Vector3::z))
+            .collect()
     }
 
     /// Recomputes `mechanics_excluded` from the geometry; returns the degenerate triangles.

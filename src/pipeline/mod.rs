@@ -5,13 +5,17 @@
 //! runner can reuse an output whose key matches), times the stage, and hashes its canonical
 //! output.
 
+mod anatomy;
 mod face;
 mod stage;
 
+pub use anatomy::{grid_segments, patch_iso_segments};
 pub use face::{face_parameters_bytes, FaceStageOutput};
 pub use stage::{stage_key, StageId, StageInput, StageRecord};
 
-use crate::mesh::MeshError;
+use crate::anatomy::{AnatomyError, AnatomyOutput};
+use crate::mesh::{FaceMesh, MeshError};
+use crate::muscles::{MuscleError, MusclesOutput, TissueLayers};
 use crate::record::{
     CanonicalEncode, InputAttachment, RunLog, Sha256Digest, StageLog, ViewMessage,
 };
@@ -24,6 +28,10 @@ use std::time::Instant;
 pub enum PipelineError {
     #[error(transparent)]
     Mesh(#[from] MeshError),
+    #[error(transparent)]
+    Anatomy(#[from] AnatomyError),
+    #[error(transparent)]
+    Muscles(#[from] MuscleError),
     #[error("{path}: cannot read input file: {source}")]
     Input {
         path: std::path::PathBuf,
@@ -112,12 +120,19 @@ fn input_attachments(scene: &Scene) -> Result<Vec<InputAttachment>, PipelineErro
             bytes: read_input(&scene.face.mesh_path)?,
         },
     ];
-    if let Some(texture) = &scene.face.texture_path {
-        attachments.push(InputAttachment {
-            name: "face.texture".into(),
-            media_type: media_type(texture).into(),
-            bytes: read_input(texture)?,
-        });
+    let optional = [
+        ("face.texture", &scene.face.texture_path),
+        ("face.landmarks", &scene.face.landmarks_path),
+        ("anatomy.atlas", &scene.atlas_path),
+    ];
+    for (name, path) in optional {
+        if let Some(path) = path {
+            attachments.push(InputAttachment {
+                name: name.into(),
+                media_type: media_type(path).into(),
+                bytes: read_input(path)?,
+            });
+        }
     }
     Ok(attachments)
 }
@@ -154,24 +169,83 @@ fn run_metadata(scene: &Scene) -> BTreeMap<String, String> {
     metadata
 }
 
+fn file_input(log: &RunLog, name: &str) -> StageInput {
+    let bytes = log
+        .attachments
+        .iter()
+        .find(|a| a.name == name)
+        .map(|a| a.bytes.as_slice())
+        .unwrap_or_default();
+    StageInput {
+        label: format!("file:{name}"),
+        sha256: Sha256Digest::of(bytes),
+    }
+}
+
+fn stage_input(log: &RunLog, stage: StageId) -> StageInput {
+    StageInput {
+        label: format!("stage:{}", stage.as_str()),
+        sha256: log.stage(stage).map(|s| s.record.output).unwrap_or(Sha256Digest([0; 32])),
+    }
+}
+
+/// A run's record and the typed outputs later steps (pictures) draw from.
+pub struct RunProducts {
+    pub log: RunLog,
+    pub face: FaceMesh,
+    pub anatomy: Option<AnatomyOutput>,
+    pub muscles: Option<MusclesOutput>,
+}
+
 /// Runs every stage built so far on `scene` and returns the run as plain data.
 pub fn run(scene: &Scene) -> Result<RunLog, PipelineError> {
-    let attachments = input_attachments(scene)?;
-    let mesh_sha256 = Sha256Digest::of(&attachments[1].bytes);
+    Ok(run_products(scene)?.log)
+}
+
+/// [`run`], keeping the stage outputs.
+pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
     let mut log = RunLog {
         run_metadata: run_metadata(scene),
-        attachments,
+        attachments: input_attachments(scene)?,
         stages: Vec::new(),
     };
-    let _face = record_stage(
+    let face_inputs = vec![file_input(&log, "face.mesh")];
+    let face = record_stage(
         &mut log,
         StageId::Face,
         face_parameters_bytes(&scene.face),
-        vec![StageInput {
-            label: "file:face.mesh".into(),
-            sha256: mesh_sha256,
-        }],
+        face_inputs,
         || face::run_face_stage(&scene.face),
     )?;
-    Ok(log)
+    let (Some(atlas_path), Some(landmarks_path)) = (&scene.atlas_path, &scene.face.landmarks_path) else {
+        return Ok(RunProducts {
+            log,
+            face: face.mesh,
+            anatomy: None,
+            muscles: None,
+        });
+    };
+    let anatomy_inputs = vec![
+        file_input(&log, "anatomy.atlas"),
+        file_input(&log, "face.landmarks"),
+        stage_input(&log, StageId::Face),
+    ];
+    let anatomy = record_stage(&mut log, StageId::Anatomy, Vec::new(), anatomy_inputs, || {
+        anatomy::run_anatomy_stage(atlas_path, landmarks_path, &scene.face.mesh_path, &face.mesh)
+    })?;
+    let layers = TissueLayers::default();
+    let muscles_inputs = vec![stage_input(&log, StageId::Face), stage_input(&log, StageId::Anatomy)];
+    let muscles = record_stage(
+        &mut log,
+        StageId::Muscles,
+        layers.canonical_bytes(),
+        muscles_inputs,
+        || anatomy::run_muscles_stage(&anatomy, &face.mesh, &layers),
+    )?;
+    Ok(RunProducts {
+        log,
+        face: face.mesh,
+        anatomy: Some(anatomy),
+        muscles: Some(muscles),
+    })
 }

@@ -8,14 +8,20 @@ use std::collections::BTreeMap;
 pub enum StageId {
     /// Load, weld, validate and refine the face mesh.
     Face,
+    /// Carry the atlas's muscle key points onto the face.
+    Anatomy,
+    /// Build the muscle patches, connective ties and principal directions.
+    Muscles,
 }
 
 impl StageId {
-    pub const ALL: [StageId; 1] = [StageId::Face];
+    pub const ALL: [StageId; 3] = [StageId::Face, StageId::Anatomy, StageId::Muscles];
 
     pub fn as_str(self) -> &'static str {
         match self {
             StageId::Face => "face",
+            StageId::Anatomy => "anatomy",
+            StageId::Muscles => "muscles",
         }
     }
 
@@ -23,6 +29,8 @@ impl StageId {
     pub fn version(self) -> u32 {
         match self {
             StageId::Face => 1,
+            StageId::Anatomy => 1,
+            StageId::Muscles => 1,
         }
     }
 

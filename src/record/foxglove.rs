@@ -185,6 +185,19 @@ struct TriangleListPrimitive {
 }
 
 #[derive(Serialize)]
+struct LinePrimitive {
+    #[serde(rename = "type")]
+    kind: u8,
+    pose: Pose,
+    thickness: f64,
+    scale_invariant: bool,
+    points: Vec<Vector3>,
+    color: Color,
+    colors: [(); 0],
+    indices: [(); 0],
+}
+
+#[derive(Serialize)]
 struct KeyValuePair {
     key: String,
     value: String,
@@ -202,7 +215,7 @@ struct SceneEntity {
     cubes: [(); 0],
     spheres: [(); 0],
     cylinders: [(); 0],
-    lines: [(); 0],
+    lines: Vec<LinePrimitive>,
     triangles: Vec<TriangleListPrimitive>,
     texts: [(); 0],
     models: [(); 0],
@@ -229,15 +242,7 @@ pub struct ColoredMesh<'a> {
 pub fn colored_mesh_scene_update(mesh: &ColoredMesh<'_>) -> Vec<u8> {
     let primitive = TriangleListPrimitive {
         pose: Pose::identity(),
-        points: mesh
-            .vertex_positions_m
-            .iter()
-            .map(|p| Vector3 {
-                x: p.x,
-                y: p.y,
-                z: p.z,
-            })
-            .collect(),
+        points: mesh.vertex_positions_m.iter().map(vector3).collect(),
         color: Color {
             r: 0.8,
             g: 0.8,
@@ -267,7 +272,7 @@ pub fn colored_mesh_scene_update(mesh: &ColoredMesh<'_>) -> Vec<u8> {
             cubes: [],
             spheres: [],
             cylinders: [],
-            lines: [],
+            lines: Vec::new(),
             triangles: vec![primitive],
             texts: [],
             models: [],
@@ -275,6 +280,80 @@ pub fn colored_mesh_scene_update(mesh: &ColoredMesh<'_>) -> Vec<u8> {
     };
     serde_json::to_vec(&update)
         .expect("serialising plain structs of numbers and strings cannot fail")
+}
+
+/// A set of line segments in one colour, as one entity of a `foxglove.SceneUpdate`.
+pub struct LineSet {
+    pub entity_id: String,
+    pub color: Color,
+    /// Line width in pixels (scale-invariant, so thin lines stay visible at any zoom).
+    pub thickness_px: f64,
+    pub segments_m: Vec<[Point3<f64>; 2]>,
+}
+
+fn vector3(p: &Point3<f64>) -> Vector3 {
+    Vector3 {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    }
+}
+
+/// Several line sets (one entity each, `LINE_LIST`) as one `foxglove.SceneUpdate`.
+pub fn line_sets_scene_update(frame_id: &str, time_ns: u64, sets: &[LineSet]) -> Vec<u8> {
+    let entities = sets
+        .iter()
+        .map(|set| SceneEntity {
+            timestamp: Time::from_ns(time_ns),
+            frame_id: frame_id.to_owned(),
+            id: set.entity_id.clone(),
+            lifetime: Time::from_ns(0),
+            frame_locked: false,
+            metadata: Vec::new(),
+            arrows: [],
+            cubes: [],
+            spheres: [],
+            cylinders: [],
+            lines: vec![LinePrimitive {
+                kind: 2,
+                pose: Pose::identity(),
+                thickness: set.thickness_px,
+                scale_invariant: true,
+                points: set.segments_m.iter().flatten().map(vector3).collect(),
+                color: set.color,
+                colors: [],
+                indices: [],
+            }],
+            triangles: Vec::new(),
+            texts: [],
+            models: [],
+        })
+        .collect();
+    serde_json::to_vec(&SceneUpdate {
+        deletions: [],
+        entities,
+    })
+    .expect("serialising plain structs of numbers and strings cannot fail")
+}
+
+/// A categorical colour for item `k` (12 distinguishable hues, then repeating).
+pub fn categorical(k: usize) -> Color {
+    const PALETTE: [[f32; 3]; 12] = [
+        [0.894, 0.102, 0.110],
+        [0.216, 0.494, 0.722],
+        [0.302, 0.686, 0.290],
+        [0.596, 0.306, 0.639],
+        [1.000, 0.498, 0.000],
+        [0.651, 0.337, 0.157],
+        [0.969, 0.506, 0.749],
+        [0.100, 0.750, 0.800],
+        [0.737, 0.741, 0.133],
+        [0.090, 0.190, 0.600],
+        [0.850, 0.850, 0.100],
+        [0.400, 0.400, 0.400],
+    ];
+    let [r, g, b] = PALETTE[k % PALETTE.len()];
+    Color { r, g, b, a: 1.0 }
 }
 
 /// A perceptually ordered colour ramp (viridis, sampled at 9 stops) for t in [0, 1].

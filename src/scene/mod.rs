@@ -14,7 +14,11 @@
 //! unit = "m"                # length unit of the file: "mm", "cm" or "m"
 //! scale = 0.93              # extra factor for files without physical units (default 1)
 //! texture = "faces/lee_perry_smith/lambertian.jpg"   # optional colour texture
+//! landmarks = "faces/lee_perry_smith/landmarks.toml"  # feature points for the anatomy warp
 //! subdivision = 0           # Loop subdivision levels, 0..=4 (0 = as loaded)
+//!
+//! [anatomy]                 # optional: without it the run stops after the face stage
+//! atlas = "anatomy/atlas.toml"
 //! ```
 
 use crate::mesh::{LengthUnit, LoadOptions};
@@ -29,6 +33,13 @@ pub const MAX_SUBDIVISION_LEVEL: u32 = 4;
 struct RawScene {
     scene: RawSceneHeader,
     face: RawFace,
+    anatomy: Option<RawAnatomy>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAnatomy {
+    atlas: PathBuf,
 }
 
 #[derive(Debug, Deserialize)]
@@ -48,6 +59,7 @@ struct RawFace {
     unit: LengthUnit,
     scale: Option<f64>,
     texture: Option<PathBuf>,
+    landmarks: Option<PathBuf>,
     subdivision: Option<u32>,
 }
 
@@ -56,6 +68,8 @@ struct RawFace {
 pub struct FaceSpec {
     pub mesh_path: PathBuf,
     pub texture_path: Option<PathBuf>,
+    /// Where the atlas's feature points are on this face (needed by the anatomy stage).
+    pub landmarks_path: Option<PathBuf>,
     pub load: LoadOptions,
     pub subdivision_levels: u32,
 }
@@ -70,6 +84,8 @@ pub struct Scene {
     pub source_bytes: Vec<u8>,
     pub source_path: PathBuf,
     pub face: FaceSpec,
+    /// The anatomy atlas; without one the run stops after the face stage.
+    pub atlas_path: Option<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -87,6 +103,12 @@ pub enum SceneError {
         key: &'static str,
         value: String,
         expected: &'static str,
+    },
+    #[error("{path}: `{key}` is required: {reason}")]
+    Missing {
+        path: PathBuf,
+        key: &'static str,
+        reason: &'static str,
     },
     #[error("{path}: `{key}` names {file}, which does not exist")]
     MissingFile {
@@ -173,12 +195,30 @@ impl Scene {
                 .as_deref()
                 .map(|t| resolve("face.texture", t))
                 .transpose()?,
+            landmarks_path: raw
+                .face
+                .landmarks
+                .as_deref()
+                .map(|t| resolve("face.landmarks", t))
+                .transpose()?,
             load: LoadOptions {
                 unit: raw.face.unit,
                 scale,
             },
             subdivision_levels,
         };
+        let atlas_path = raw
+            .anatomy
+            .as_ref()
+            .map(|a| resolve("anatomy.atlas", &a.atlas))
+            .transpose()?;
+        if atlas_path.is_some() && face.landmarks_path.is_none() {
+            return Err(SceneError::Missing {
+                path: path.to_owned(),
+                key: "face.landmarks",
+                reason: "the anatomy stage warps the atlas onto the face through its landmarks",
+            });
+        }
         Ok(Scene {
             name: raw.scene.name,
             description: raw.scene.description,
@@ -186,16 +226,19 @@ impl Scene {
             source_bytes: bytes,
             source_path: path.to_owned(),
             face,
+            atlas_path,
         })
     }
 
     /// The scene with its face replaced by another mesh (its texture dropped: a texture belongs
-    /// to one UV layout). `unit` and `scale` default to the scene's.
+    /// to one UV layout). `unit` and `scale` default to the scene's. Landmarks: `landmarks`, or
+    /// else `<stem>.landmarks.toml` beside the mesh; with neither, a scene with anatomy fails.
     pub fn with_face(
         mut self,
         mesh_path: PathBuf,
         unit: Option<LengthUnit>,
         scale: Option<f64>,
+        landmarks: Option<PathBuf>,
     ) -> Result<Scene, SceneError> {
         if !mesh_path.is_file() {
             return Err(SceneError::MissingFile {
@@ -218,6 +261,26 @@ impl Scene {
         if let Some(unit) = unit {
             self.face.load.unit = unit;
         }
+        let beside = mesh_path.with_extension("landmarks.toml");
+        self.face.landmarks_path = match landmarks {
+            Some(path) if path.is_file() => Some(path),
+            Some(path) => {
+                return Err(SceneError::MissingFile {
+                    path: self.source_path.clone(),
+                    key: "--landmarks",
+                    file: path,
+                })
+            }
+            None if beside.is_file() => Some(beside),
+            None if self.atlas_path.is_some() => {
+                return Err(SceneError::Missing {
+                    path: self.source_path.clone(),
+                    key: "--landmarks",
+                    reason: "the scene maps anatomy, and no <face>.landmarks.toml lies beside the new face",
+                })
+            }
+            None => None,
+        };
         self.face.mesh_path = mesh_path;
         self.face.texture_path = None;
         Ok(self)

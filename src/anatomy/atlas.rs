@@ -1,0 +1,298 @@
+//! The anatomy atlas: facial muscles drawn once, in atlas coordinates.
+//!
+//! Atlas coordinates are the texture coordinates of the MediaPipe canonical face (u to the
+//! image right = the subject's left, v up), a frontal layout symmetric about u = 0.5. The file
+//! (`pipelines/anatomy/atlas.toml`) holds:
+//! - `[features]`: named feature points `name = [u, v]`; a face's landmark file must name the
+//!   same points on that face;
+//! - `[regions]`: seed points per skin region `region = [[u, v], …]`; a vertex belongs to the
+//!   region of the nearest seed (after the warp); seeds off the midline are mirrored too;
+//! - `[[muscle]]`: `name`, `kind` (`linear` | `sphincter`), `side` (`right` — the left twin is
+//!   its mirror image u → 1 − u — or `midline`), `region`, and `rows` of key points: row j is
+//!   one step along the fibres (v), listing its points across them (u). For a linear muscle row
+//!   0 is the bony attachment; a sphincter's rows are closed rings from the innermost outward,
+//!   and its `centre = [u, v]` is the point it contracts toward.
+
+use super::Region;
+use nalgebra::Point2;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MuscleKind {
+    Linear,
+    Sphincter,
+}
+
+impl MuscleKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MuscleKind::Linear => "linear",
+            MuscleKind::Sphincter => "sphincter",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    Right,
+    Left,
+    Midline,
+}
+
+impl Side {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Side::Right => "right",
+            Side::Left => "left",
+            Side::Midline => "midline",
+        }
+    }
+}
+
+/// Index of a muscle in the atlas (and in every stage output after it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct MuscleId(pub u16);
+
+impl MuscleId {
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAtlas {
+    atlas: RawHeader,
+    features: BTreeMap<String, [f64; 2]>,
+    regions: BTreeMap<Region, Vec<[f64; 2]>>,
+    muscle: Vec<RawMuscle>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHeader {
+    name: String,
+    #[serde(default)]
+    description: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMuscle {
+    name: String,
+    kind: MuscleKind,
+    side: Side,
+    region: Region,
+    centre: Option<[f64; 2]>,
+    rows: Vec<Vec<[f64; 2]>>,
+}
+
+/// One muscle of the atlas. `grid[i][j]`: i across the fibres (u), j along them (v).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AtlasMuscle {
+    pub id: MuscleId,
+    pub name: String,
+    pub kind: MuscleKind,
+    pub side: Side,
+    pub region: Region,
+    pub centre: Option<Point2<f64>>,
+    pub grid: Vec<Vec<Point2<f64>>>,
+}
+
+/// A validated atlas.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Atlas {
+    pub name: String,
+    pub description: String,
+    /// Feature points, sorted by name.
+    pub features: Vec<(String, Point2<f64>)>,
+    /// Region seeds, in region order then file order.
+    pub region_seeds: Vec<(Region, Point2<f64>)>,
+    /// Muscles in file order, each right-side muscle followed by its left twin.
+    pub muscles: Vec<AtlasMuscle>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum AtlasError {
+    #[error("{path}: cannot read the atlas: {source}")]
+    Unreadable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Syntax { path: PathBuf, message: String },
+    #[error("{path}: muscle `{muscle}`: {problem}")]
+    BadMuscle {
+        path: PathBuf,
+        muscle: String,
+        problem: String,
+    },
+    #[error("{path}: {problem}")]
+    Invalid { path: PathBuf, problem: String },
+}
+
+fn point([u, v]: [f64; 2]) -> Point2<f64> {
+    Point2::new(u, v)
+}
+
+fn mirror(p: Point2<f64>) -> Point2<f64> {
+    Point2::new(1.0 - p.x, p.y)
+}
+
+impl Atlas {
+    pub fn load(path: &Path) -> Result<Atlas, AtlasError> {
+        let text = std::fs::read_to_string(path).map_err(|source| AtlasError::Unreadable {
+            path: path.to_owned(),
+            source,
+        })?;
+        Atlas::parse(path, &text)
+    }
+
+    pub fn parse(path: &Path, text: &str) -> Result<Atlas, AtlasError> {
+        let raw: RawAtlas = toml::from_str(text).map_err(|e| AtlasError::Syntax {
+            path: path.to_owned(),
+            message: e.to_string().trim_end().to_owned(),
+        })?;
+        let invalid = |problem: String| AtlasError::Invalid {
+            path: path.to_owned(),
+            problem,
+        };
+        let finite = |p: &[f64; 2]| p.iter().all(|x| x.is_finite());
+        if raw.features.len() < 3 {
+            return Err(invalid(format!(
+                "{} feature points; the warp needs at least 3",
+                raw.features.len()
+            )));
+        }
+        if let Some((name, _)) = raw.features.iter().find(|(_, p)| !finite(p)) {
+            return Err(invalid(format!("feature `{name}` is not a finite point")));
+        }
+        let features = raw
+            .features
+            .iter()
+            .map(|(name, p)| (name.clone(), point(*p)))
+            .collect();
+        let mut region_seeds = Vec::new();
+        for (region, seeds) in &raw.regions {
+            for seed in seeds {
+                if !finite(seed) {
+                    return Err(invalid(format!("a seed of region `{}` is not finite", region.as_str())));
+                }
+                region_seeds.push((*region, point(*seed)));
+                if (seed[0] - 0.5).abs() > 1e-9 {
+                    region_seeds.push((*region, mirror(point(*seed))));
+                }
+            }
+        }
+        if region_seeds.is_empty() {
+            return Err(invalid("no region seeds".into()));
+        }
+
+        let mut muscles = Vec::new();
+        let mut names = std::collections::BTreeSet::new();
+        for m in &raw.muscle {
+            let bad = |problem: String| AtlasError::BadMuscle {
+                path: path.to_owned(),
+                muscle: m.name.clone(),
+                problem,
+            };
+            if m.side == Side::Left {
+                return Err(bad("give the right side (`side = \"right\"`); the left is its mirror image".into()));
+            }
+            let along = m.rows.len();
+            let across = m.rows.first().map_or(0, Vec::len);
+            let minimum_across = if m.kind == MuscleKind::Sphincter { 3 } else { 2 };
+            if along < 2 || across < minimum_across {
+                return Err(bad(format!(
+                    "needs at least 2 rows of at least {minimum_across} key points, got {along} rows of {across}"
+                )));
+            }
+            for (j, row) in m.rows.iter().enumerate() {
+                if row.len() != across {
+                    return Err(bad(format!(
+                        "row {j} has {} key points where row 0 has {across}: a key point is missing",
+                        row.len()
+                    )));
+                }
+                if let Some(i) = row.iter().position(|p| !finite(p)) {
+                    return Err(bad(format!("key point ({i}, {j}) is not finite")));
+                }
+            }
+            let grid: Vec<Vec<Point2<f64>>> = (0..across)
+                .map(|i| (0..along).map(|j| point(m.rows[j][i])).collect())
+                .collect();
+            check_grid(&grid, m.kind).map_err(bad)?;
+            let centre = match (m.kind, m.centre) {
+                (MuscleKind::Sphincter, Some(c)) if finite(&c) => Some(point(c)),
+                (MuscleKind::Sphincter, _) => return Err(bad("a sphincter needs a finite `centre`".into())),
+                (MuscleKind::Linear, None) => None,
+                (MuscleKind::Linear, Some(_)) => {
+                    return Err(bad("a linear muscle has no `centre`: its attachment is row 0".into()))
+                }
+            };
+            let twins: Vec<(String, Side, bool)> = match m.side {
+                Side::Midline => vec![(m.name.clone(), Side::Midline, false)],
+                _ => vec![
+                    (format!("{}_right", m.name), Side::Right, false),
+                    (format!("{}_left", m.name), Side::Left, true),
+                ],
+            };
+            for (name, side, mirrored) in twins {
+                if !names.insert(name.clone()) {
+                    return Err(bad(format!("the name `{name}` is used twice")));
+                }
+                let map = |p: Point2<f64>| if mirrored { mirror(p) } else { p };
+                muscles.push(AtlasMuscle {
+                    id: MuscleId(muscles.len() as u16),
+                    name,
+                    kind: m.kind,
+                    side,
+                    region: m.region,
+                    centre: centre.map(map),
+                    grid: grid.iter().map(|column| column.iter().map(|&p| map(p)).collect()).collect(),
+                });
+            }
+        }
+        if muscles.is_empty() {
+            return Err(invalid("no muscles".into()));
+        }
+        if muscles.len() > u16::MAX as usize {
+            return Err(invalid("too many muscles".into()));
+        }
+        Ok(Atlas {
+            name: raw.atlas.name,
+            description: raw.atlas.description,
+            features,
+            region_seeds,
+            muscles,
+        })
+    }
+}
+
+/// Coincident neighbours make the interpolation undefined; say which.
+fn check_grid(grid: &[Vec<Point2<f64>>], kind: MuscleKind) -> Result<(), String> {
+    const COINCIDENT: f64 = 1e-9;
+    let (across, along) = (grid.len(), grid[0].len());
+    for i in 0..across {
+        for j in 0..along {
+            if j + 1 < along && (grid[i][j + 1] - grid[i][j]).norm() < COINCIDENT {
+                return Err(format!("key points ({i}, {j}) and ({i}, {}) coincide: the grid is degenerate", j + 1));
+            }
+            let next = match (i + 1 < across, kind) {
+                (true, _) => Some(i + 1),
+                (false, MuscleKind::Sphincter) => Some(0),
+                (false, MuscleKind::Linear) => None,
+            };
+            if let Some(k) = next {
+                if (grid[k][j] - grid[i][j]).norm() < COINCIDENT {
+                    return Err(format!("key points ({i}, {j}) and ({k}, {j}) coincide: the grid is degenerate"));
+                }
+            }
+        }
+    }
+    Ok(())
+}

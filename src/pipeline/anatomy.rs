@@ -1,0 +1,201 @@
+//! Recording of stages `anatomy` and `muscles`: parameters, counts and views.
+
+use super::StageResult;
+use crate::anatomy::{self, AnatomyError, AnatomyInputs, AnatomyOutput, Atlas, Landmarks, MuscleKind};
+use crate::mesh::FaceMesh;
+use crate::muscles::{self, MuscleError, MusclesOutput, Tie, TissueLayers};
+use crate::record::foxglove::{self, LineSet};
+use crate::record::ViewMessage;
+use nalgebra::Point3;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn lines_view(topic: &str, sets: &[LineSet]) -> ViewMessage {
+    ViewMessage {
+        topic: topic.into(),
+        schema: foxglove::Schema::SceneUpdate,
+        log_time_ns: 0,
+        json: foxglove::line_sets_scene_update("face", 0, sets),
+    }
+}
+
+/// Segments joining neighbouring points of a grid `grid[i][j]`; rings closed when `periodic_u`.
+pub fn grid_segments(grid: &[Vec<Point3<f64>>], periodic_u: bool) -> Vec<[Point3<f64>; 2]> {
+    let (nu, nv) = (grid.len(), grid[0].len());
+    let mut segments = Vec::new();
+    for i in 0..nu {
+        for j in 0..nv {
+            if j + 1 < nv {
+                segments.push([grid[i][j], grid[i][j + 1]]);
+            }
+            if i + 1 < nu {
+                segments.push([grid[i][j], grid[i + 1][j]]);
+            } else if periodic_u {
+                segments.push([grid[i][j], grid[0][j]]);
+            }
+        }
+    }
+    segments
+}
+
+pub(super) fn run_anatomy_stage(
+    atlas_path: &Path,
+    landmarks_path: &Path,
+    face_path: &Path,
+    mesh: &FaceMesh,
+) -> Result<StageResult<AnatomyOutput>, AnatomyError> {
+    let atlas = Atlas::load(atlas_path)?;
+    let landmarks = Landmarks::load(landmarks_path)?;
+    let output = anatomy::map_anatomy(&AnatomyInputs {
+        atlas: &atlas,
+        landmarks: &landmarks,
+        mesh,
+        face_path,
+    })?;
+    let key_points: usize = output
+        .muscles
+        .iter()
+        .map(|m| m.key_points.len() * m.key_points[0].len())
+        .sum();
+    let counts = BTreeMap::from([
+        ("muscles".to_owned(), output.muscles.len() as u64),
+        ("key_points".to_owned(), key_points as u64),
+        ("features".to_owned(), output.features.len() as u64),
+    ]);
+    let sets: Vec<LineSet> = output
+        .muscles
+        .iter()
+        .map(|m| {
+            let grid: Vec<Vec<Point3<f64>>> = m
+                .key_points
+                .iter()
+                .map(|c| c.iter().map(|p| p.position_m).collect())
+                .collect();
+            LineSet {
+                entity_id: m.name.clone(),
+                color: foxglove::categorical(m.id.index()),
+                thickness_px: 2.0,
+                segments_m: grid_segments(&grid, m.kind == MuscleKind::Sphincter),
+            }
+        })
+        .collect();
+    Ok(StageResult {
+        output,
+        counts,
+        warnings: Vec::new(),
+        views: vec![lines_view("/anatomy/key_points", &sets)],
+    })
+}
+
+/// Iso-parameter lines of a patch: `lines` of each family, `samples` segments per line.
+pub fn patch_iso_segments(patch: &crate::geometry::bspline::BSplinePatch, lines: usize, samples: usize) -> Vec<[Point3<f64>; 2]> {
+    let mut segments = Vec::new();
+    let periodic = patch.u_basis.is_periodic();
+    let u_lines = if periodic { lines } else { lines - 1 };
+    for k in 0..lines {
+        let t = k as f64 / (lines - 1) as f64;
+        let u_fixed = k as f64 / u_lines as f64;
+        for s in 0..samples {
+            let (a, b) = (s as f64 / samples as f64, (s + 1) as f64 / samples as f64);
+            segments.push([patch.point(u_fixed, a), patch.point(u_fixed, b)]);
+            segments.push([patch.point(a, t), patch.point(b, t)]);
+        }
+    }
+    segments
+}
+
+pub(super) fn run_muscles_stage(
+    anatomy: &AnatomyOutput,
+    mesh: &FaceMesh,
+    layers: &TissueLayers,
+) -> Result<StageResult<MusclesOutput>, MuscleError> {
+    let output = muscles::build_muscles(anatomy, mesh, layers)?;
+    let muscle_ties = output.ties.iter().filter(|t| matches!(t, Tie::Muscle { .. })).count();
+    let directed = output.triangle_directions.iter().filter(|d| d.is_some()).count();
+    let mut counts = BTreeMap::from([
+        ("muscles".to_owned(), output.muscles.len() as u64),
+        ("ties".to_owned(), muscle_ties as u64),
+        ("anchors".to_owned(), (output.ties.len() - muscle_ties) as u64),
+        ("triangles_with_direction".to_owned(), directed as u64),
+        (
+            "tie_length_error_max_um".to_owned(),
+            (muscles::max_tie_length_error_m(&output, layers) * 1e6).round() as u64,
+        ),
+    ]);
+    let mut warnings = Vec::new();
+    for m in &output.muscles {
+        let n = output
+            .ties
+            .iter()
+            .filter(|t| matches!(t, Tie::Muscle { muscle, .. } if *muscle == m.id))
+            .count();
+        counts.insert(format!("ties_{}", m.name), n as u64);
+        if n == 0 {
+            warnings.push(format!("muscle `{}` has an empty footprint: no vertex lies over it", m.name));
+        }
+    }
+
+    let patch_sets: Vec<LineSet> = output
+        .muscles
+        .iter()
+        .map(|m| LineSet {
+            entity_id: m.name.clone(),
+            color: foxglove::categorical(m.id.index()),
+            thickness_px: 1.5,
+            segments_m: patch_iso_segments(&m.patch, 7, 16),
+        })
+        .collect();
+    let mut tie_segments: Vec<Vec<[Point3<f64>; 2]>> = vec![Vec::new(); output.muscles.len()];
+    for (v, tie) in output.ties.iter().enumerate() {
+        if let Tie::Muscle { muscle, u, v: w, .. } = tie {
+            let target = output.muscles[muscle.index()].patch.point(*u, *w);
+            tie_segments[muscle.index()].push([mesh.vertex_positions_m[v], target]);
+        }
+    }
+    let tie_sets: Vec<LineSet> = output
+        .muscles
+        .iter()
+        .zip(tie_segments)
+        .map(|(m, segments_m)| LineSet {
+            entity_id: format!("{}_ties", m.name),
+            color: foxglove::categorical(m.id.index()),
+            thickness_px: 1.0,
+            segments_m,
+        })
+        .collect();
+    let direction_segments: Vec<[Point3<f64>; 2]> = output
+        .triangle_directions
+        .iter()
+        .enumerate()
+        .filter_map(|(t, d)| {
+            let d = (*d)?;
+            let [a, b, c] = mesh.triangle_points(crate::mesh::TriangleId(t as u32));
+            let centroid = Point3::from((a.coords + b.coords + c.coords) / 3.0);
+            Some([centroid - d * 1.5e-3, centroid + d * 1.5e-3])
+        })
+        .collect();
+    let views = vec![
+        lines_view("/muscles/patches", &patch_sets),
+        lines_view("/muscles/ties", &tie_sets),
+        lines_view(
+            "/muscles/directions",
+            &[LineSet {
+                entity_id: "principal_directions".into(),
+                color: foxglove::Color {
+                    r: 1.0,
+                    g: 1.0,
+                    b: 1.0,
+                    a: 1.0,
+                },
+                thickness_px: 1.0,
+                segments_m: direction_segments,
+            }],
+        ),
+    ];
+    Ok(StageResult {
+        output,
+        counts,
+        warnings,
+        views,
+    })
+}

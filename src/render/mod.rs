@@ -1,0 +1,258 @@
+//! Pictures: a small deterministic software rasterizer and the PNG files it produces.
+//!
+//! This module is the only place pixels become files. It draws with an orthographic camera
+//! (exact linear interpolation of texture coordinates and colours across a triangle), a
+//! z-buffer, Lambert shading from a light at the camera, 2×2 supersampling, and overlay lines.
+//! Everything is computed in a fixed order, so the same inputs give the same pixels.
+
+mod overlay;
+
+pub use overlay::{render_muscle_overlay, OverlayView};
+
+use image::{Rgb, RgbImage};
+use nalgebra::{Point2, Point3, Rotation3, Vector3};
+use std::path::Path;
+
+/// A linear-RGB picture being drawn, with its depth buffer.
+pub struct Canvas {
+    pub width: usize,
+    pub height: usize,
+    color: Vec<[f32; 3]>,
+    depth: Vec<f64>,
+}
+
+/// Orthographic camera: world → image pixels (x right, y down) and depth (larger = nearer).
+#[derive(Debug, Clone, Copy)]
+pub struct Camera {
+    rotation: Rotation3<f64>,
+    centre: Point3<f64>,
+    pixels_per_metre: f64,
+    width: usize,
+    height: usize,
+}
+
+impl Camera {
+    /// Looks at the mesh bounds from +Z, turned by `yaw_deg` about +Y (positive turns the face to
+    /// the viewer's right), fitting the bounds' central `fill` fraction into the picture.
+    pub fn framing(lo: Point3<f64>, hi: Point3<f64>, yaw_deg: f64, width: usize, height: usize, fill: f64) -> Camera {
+        let rotation = Rotation3::from_axis_angle(&Vector3::y_axis(), yaw_deg.to_radians());
+        let centre = Point3::from((lo.coords + hi.coords) / 2.0);
+        let extent = hi - lo;
+        let horizontal = extent.x.max(extent.z);
+        let scale = (width as f64 / horizontal).min(height as f64 / extent.y.max(1e-9)) * fill;
+        Camera {
+            rotation,
+            centre,
+            pixels_per_metre: scale,
+            width,
+            height,
+        }
+    }
+
+    /// Pixel position and depth of a world point.
+    pub fn project(&self, p: Point3<f64>) -> (Point2<f64>, f64) {
+        let q = self.rotation * (p - self.centre);
+        (
+            Point2::new(
+                self.width as f64 / 2.0 + q.x * self.pixels_per_metre,
+                self.height as f64 / 2.0 - q.y * self.pixels_per_metre,
+            ),
+            q.z,
+        )
+    }
+
+    /// The direction toward the camera, in world coordinates.
+    pub fn toward_viewer(&self) -> Vector3<f64> {
+        self.rotation.inverse() * Vector3::z()
+    }
+
+    pub fn scaled(&self, factor: usize) -> Camera {
+        Camera {
+            pixels_per_metre: self.pixels_per_metre * factor as f64,
+            width: self.width * factor,
+            height: self.height * factor,
+            ..*self
+        }
+    }
+}
+
+/// What a fragment needs to shade itself: barycentric weights in its triangle.
+pub struct Fragment {
+    pub triangle: usize,
+    pub weights: [f64; 3],
+}
+
+impl Canvas {
+    pub fn new(width: usize, height: usize, background: [f32; 3]) -> Canvas {
+        Canvas {
+            width,
+            height,
+            color: vec![background; width * height],
+            depth: vec![f64::NEG_INFINITY; width * height],
+        }
+    }
+
+    /// Draws triangles `corners[t]` (world positions) front to back with the z-buffer; `shade`
+    /// gives each covered pixel's colour. A pixel is covered when its centre lies inside the
+    /// triangle or on a left/top edge (the usual fill rule, so shared edges are drawn once).
+    pub fn draw_triangles(&mut self, camera: &Camera, corners: &[[Point3<f64>; 3]], mut shade: impl FnMut(&Fragment) -> [f32; 3]) {
+        for (t, triangle) in corners.iter().enumerate() {
+            let projected = triangle.map(|p| camera.project(p));
+            let [(a, za), (b, zb), (c, zc)] = projected;
+            let area = (b - a).perp(&(c - a));
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
+            let x1 = (a.x.max(b.x).max(c.x).ceil() as usize).min(self.width);
+            let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as usize;
+            let y1 = (a.y.max(b.y).max(c.y).ceil() as usize).min(self.height);
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let p = Point2::new(x as f64 + 0.5, y as f64 + 0.5);
+                    let w = [
+                        (c - b).perp(&(p - b)) / area,
+                        (a - c).perp(&(p - c)) / area,
+                        (b - a).perp(&(p - a)) / area,
+                    ];
+                    if !inside(w, [a, b, c], area) {
+                        continue;
+                    }
+                    let z = w[0] * za + w[1] * zb + w[2] * zc;
+                    let k = y * self.width + x;
+                    if z <= self.depth[k] {
+                        continue;
+                    }
+                    self.depth[k] = z;
+                    self.color[k] = shade(&Fragment { triangle: t, weights: w });
+                }
+            }
+        }
+    }
+
+    /// Draws segments over everything (no depth test), `radius_px` thick.
+    pub fn draw_segments(&mut self, camera: &Camera, segments: &[[Point3<f64>; 2]], color: [f32; 3], radius_px: f64) {
+        for [p, q] in segments {
+            let (a, _) = camera.project(*p);
+            let (b, _) = camera.project(*q);
+            let length = (b - a).norm();
+            let steps = (length * 2.0).ceil().max(1.0) as usize;
+            for s in 0..=steps {
+                let c = a + (b - a) * (s as f64 / steps as f64);
+                let r = radius_px.ceil() as isize;
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let (x, y) = (c.x.floor() as isize + dx, c.y.floor() as isize + dy);
+                        if x < 0 || y < 0 || x as usize >= self.width || y as usize >= self.height {
+                            continue;
+                        }
+                        let centre = Point2::new(x as f64 + 0.5, y as f64 + 0.5);
+                        if (centre - c).norm() <= radius_px {
+                            self.color[y as usize * self.width + x as usize] = color;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Averages `factor`×`factor` blocks into an 8-bit sRGB image.
+    pub fn downsample(&self, factor: usize) -> RgbImage {
+        let (w, h) = (self.width / factor, self.height / factor);
+        let mut out = RgbImage::new(w as u32, h as u32);
+        for y in 0..h {
+            for x in 0..w {
+                let mut sum = [0.0f32; 3];
+                for dy in 0..factor {
+                    for dx in 0..factor {
+                        let c = self.color[(y * factor + dy) * self.width + x * factor + dx];
+                        for k in 0..3 {
+                            sum[k] += c[k];
+                        }
+                    }
+                }
+                let n = (factor * factor) as f32;
+                out.put_pixel(x as u32, y as u32, Rgb(sum.map(|s| encode_srgb(s / n))));
+            }
+        }
+        out
+    }
+}
+
+/// Top-left fill rule: inside, or on an edge that is a top or a left edge.
+fn inside(w: [f64; 3], [a, b, c]: [Point2<f64>; 3], area: f64) -> bool {
+    let edges = [(b, c), (c, a), (a, b)];
+    w.iter().zip(edges).all(|(&wk, (p, q))| {
+        if wk > 0.0 {
+            return true;
+        }
+        if wk < 0.0 {
+            return false;
+        }
+        let d = if area > 0.0 { q - p } else { p - q };
+        // In image coordinates (y down) with this orientation, a top edge is horizontal going
+        // left and a left edge goes up.
+        (d.y == 0.0 && d.x < 0.0) || d.y < 0.0
+    })
+}
+
+pub fn decode_srgb(v: u8) -> f32 {
+    let c = v as f32 / 255.0;
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+pub fn encode_srgb(linear: f32) -> u8 {
+    let c = linear.clamp(0.0, 1.0);
+    let s = if c <= 0.0031308 {
+        c * 12.92
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// A colour texture in linear RGB, sampled bilinearly with OBJ texture coordinates (v up).
+pub struct Texture {
+    width: usize,
+    height: usize,
+    texels: Vec<[f32; 3]>,
+}
+
+impl Texture {
+    pub fn load(path: &Path) -> Result<Texture, image::ImageError> {
+        let rgb = image::open(path)?.to_rgb8();
+        let (width, height) = (rgb.width() as usize, rgb.height() as usize);
+        let lut: Vec<f32> = (0..=255u8).map(decode_srgb).collect();
+        let texels = rgb.pixels().map(|p| p.0.map(|c| lut[c as usize])).collect();
+        Ok(Texture { width, height, texels })
+    }
+
+    pub fn sample(&self, uv: Point2<f64>) -> [f32; 3] {
+        let x = (uv.x.clamp(0.0, 1.0) * self.width as f64 - 0.5).max(0.0);
+        let y = ((1.0 - uv.y.clamp(0.0, 1.0)) * self.height as f64 - 0.5).max(0.0);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let at = |x: usize, y: usize| self.texels[y * self.width + x];
+        let mut out = [0.0; 3];
+        for k in 0..3 {
+            let top = at(x0, y0)[k] * (1.0 - fx) + at(x1, y0)[k] * fx;
+            let bottom = at(x0, y1)[k] * (1.0 - fx) + at(x1, y1)[k] * fx;
+            out[k] = top * (1.0 - fy) + bottom * fy;
+        }
+        out
+    }
+}
+
+/// Writes a PNG atomically (temporary file, then rename).
+pub fn write_png(path: &Path, image: &RgbImage) -> std::io::Result<()> {
+    let mut bytes = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(std::io::Error::other)?;
+    crate::record::write_file_atomically(path, &bytes)
+}

@@ -1,0 +1,118 @@
+//! The muscle overlay: the face (its texture where it has one), skin over each muscle tinted in
+//! that muscle's colour, and the patches' iso-parameter lines, from the front and three-quarter.
+
+use super::{Camera, Canvas, Texture};
+use crate::mesh::FaceMesh;
+use crate::muscles::{MusclesOutput, Tie};
+use crate::pipeline::patch_iso_segments;
+use crate::record::foxglove::categorical;
+use image::RgbImage;
+use nalgebra::Point3;
+
+/// One panel of the overlay: the camera's turn about the vertical axis, degrees.
+#[derive(Debug, Clone, Copy)]
+pub struct OverlayView {
+    pub yaw_deg: f64,
+}
+
+const SUPERSAMPLE: usize = 2;
+const SKIN_WITHOUT_TEXTURE: [f32; 3] = [0.62, 0.50, 0.44];
+const TINT: f32 = 0.45;
+
+fn rgb(k: usize) -> [f32; 3] {
+    let c = categorical(k);
+    [c.r, c.g, c.b]
+}
+
+/// Renders the panels side by side, each `panel_width` × `panel_height` pixels.
+pub fn render_muscle_overlay(
+    mesh: &FaceMesh,
+    texture: Option<&Texture>,
+    muscles: &MusclesOutput,
+    views: &[OverlayView],
+    panel_width: usize,
+    panel_height: usize,
+) -> RgbImage {
+    let normals = mesh.vertex_normals();
+    let tint: Vec<Option<[f32; 3]>> = muscles
+        .ties
+        .iter()
+        .map(|t| match t {
+            Tie::Muscle { muscle, .. } => Some(rgb(muscle.index())),
+            Tie::Anchor { .. } => None,
+        })
+        .collect();
+    let corners: Vec<[Point3<f64>; 3]> = (0..mesh.triangle_count())
+        .map(|t| mesh.triangle_points(crate::mesh::TriangleId(t as u32)))
+        .collect();
+    let (lo, hi) = muscle_bounds(muscles).unwrap_or_else(|| mesh.bounds_m());
+    let mut out = RgbImage::new((panel_width * views.len()) as u32, panel_height as u32);
+    for (k, view) in views.iter().enumerate() {
+        let camera = Camera::framing(lo, hi, view.yaw_deg, panel_width, panel_height, 0.92).scaled(SUPERSAMPLE);
+        let light = camera.toward_viewer();
+        let mut canvas = Canvas::new(panel_width * SUPERSAMPLE, panel_height * SUPERSAMPLE, [0.02, 0.02, 0.03]);
+        canvas.draw_triangles(&camera, &corners, |f| {
+            let t = f.triangle;
+            let [a, b, c] = mesh.triangle_vertices[t];
+            let w = f.weights;
+            let base = match texture {
+                Some(texture) => {
+                    let uv = mesh.corner_texcoords[t];
+                    texture.sample(nalgebra::Point2::from(
+                        uv[0].coords * w[0] + uv[1].coords * w[1] + uv[2].coords * w[2],
+                    ))
+                }
+                None => SKIN_WITHOUT_TEXTURE,
+            };
+            let n = (normals[a.index()] * w[0] + normals[b.index()] * w[1] + normals[c.index()] * w[2])
+                .try_normalize(0.0)
+                .unwrap_or(light);
+            let lambert = (0.25 + 0.75 * n.dot(&light).max(0.0)) as f32;
+            let mut colour = base;
+            let mut tint_weight = 0.0f32;
+            let mut tint_colour = [0.0f32; 3];
+            for (vertex, weight) in [a, b, c].iter().zip(w) {
+                if let Some(m) = tint[vertex.index()] {
+                    tint_weight += weight as f32;
+                    for i in 0..3 {
+                        tint_colour[i] += m[i] * weight as f32;
+                    }
+                }
+            }
+            if tint_weight > 0.0 {
+                for i in 0..3 {
+                    let m = tint_colour[i] / tint_weight;
+                    colour[i] = colour[i] * (1.0 - TINT * tint_weight) + m * TINT * tint_weight;
+                }
+            }
+            colour.map(|c| c * lambert)
+        });
+        for m in &muscles.muscles {
+            let segments = patch_iso_segments(&m.patch, 7, 24);
+            let visible: Vec<[Point3<f64>; 2]> = segments
+                .into_iter()
+                .filter(|[p, _]| normals_face_viewer(p, &camera, lo, hi))
+                .collect();
+            let c = rgb(m.id.index());
+            canvas.draw_segments(&camera, &visible, c.map(|x| x * 0.8), 1.0 * SUPERSAMPLE as f64);
+        }
+        let panel = canvas.downsample(SUPERSAMPLE);
+        image::imageops::replace(&mut out, &panel, (k * panel_width) as i64, 0);
+    }
+    out
+}
+
+/// Lines on the far side of the head would show through it: keep those in front of its centre.
+fn normals_face_viewer(p: &Point3<f64>, camera: &Camera, lo: Point3<f64>, hi: Point3<f64>) -> bool {
+    let centre = Point3::from((lo.coords + hi.coords) / 2.0);
+    (p - centre).dot(&camera.toward_viewer()) > 0.0
+}
+
+/// The region worth framing: the muscles' control points, grown by 35 % on every side.
+fn muscle_bounds(muscles: &MusclesOutput) -> Option<(Point3<f64>, Point3<f64>)> {
+    let mut points = muscles.muscles.iter().flat_map(|m| m.patch.control_points.iter());
+    let first = *points.next()?;
+    let (lo, hi) = points.fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+    let grow = (hi - lo) * 0.35;
+    Some((lo - grow, hi + grow))
+}
