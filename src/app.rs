@@ -28,7 +28,15 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             landmarks,
             out,
             threads,
-        } => run_command(&scene, face, unit.map(Into::into), scale, landmarks, out, threads),
+        } => run_command(
+            &scene,
+            face,
+            unit.map(Into::into),
+            scale,
+            landmarks,
+            out,
+            threads,
+        ),
         Command::Overlay {
             scene,
             face,
@@ -95,19 +103,30 @@ fn overlay_command(
         scene = scene.with_face(face, unit, None, landmarks)?;
     }
     if scene.atlas_path.is_none() {
-        bail!("{}: the scene has no [anatomy] section, so there are no muscles to draw", scene_path.display());
+        bail!(
+            "{}: the scene has no [anatomy] section, so there are no muscles to draw",
+            scene_path.display()
+        );
     }
-    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-muscles.png", scene.name)));
+    let out =
+        out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-muscles.png", scene.name)));
     let products = pipeline::run_products(&scene)?;
     let muscles = products.muscles.context("the muscles stage did not run")?;
     let texture = scene
         .face
         .texture_path
         .as_deref()
-        .map(|path| render::Texture::load(path).with_context(|| format!("{}: cannot decode the texture", path.display())))
+        .map(|path| {
+            render::Texture::load(path)
+                .with_context(|| format!("{}: cannot decode the texture", path.display()))
+        })
         .transpose()?;
-    let views = [render::OverlayView { yaw_deg: 0.0 }, render::OverlayView { yaw_deg: 35.0 }];
-    let image = render::render_muscle_overlay(&products.face, texture.as_ref(), &muscles, &views, 640, 720);
+    let views = [
+        render::OverlayView { yaw_deg: 0.0 },
+        render::OverlayView { yaw_deg: 35.0 },
+    ];
+    let image =
+        render::render_muscle_overlay(&products.face, texture.as_ref(), &muscles, &views, 640, 720);
     render::write_png(&out, &image).with_context(|| format!("cannot write {}", out.display()))?;
     println!("wrote {}", out.display());
     Ok(Outcome::Success)

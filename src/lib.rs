@@ -29,10 +29,10 @@
 pub mod anatomy;
 pub mod app;
 pub mod cli;
+pub mod geometry;
 pub mod mesh;
 pub mod muscles;
 pub mod pipeline;
-pub mod render;
 pub mod record;
+pub mod render;
 pub mod scene;
-pub mod geometry;

@@ -76,14 +76,27 @@ fn the_mcap_crate_reads_every_record_back_with_crcs_checked() {
         assert_eq!(attachment.data.as_ref(), original.bytes.as_slice());
         names.push(attachment.name.clone());
     }
-    assert_eq!(names, ["scene", "face.mesh", "face.texture"]);
+    assert_eq!(
+        names,
+        [
+            "scene",
+            "face.mesh",
+            "face.texture",
+            "face.landmarks",
+            "anatomy.atlas"
+        ]
+    );
     let metadata: Vec<String> = summary
         .metadata_indexes
         .iter()
         .map(|i| mcap::read::metadata(&bytes, i).unwrap().name)
         .collect();
-    assert_eq!(metadata, ["run", "stage.face"]);
-    assert_eq!(summary.stats.unwrap().message_count, 2);
+    assert_eq!(
+        metadata,
+        ["run", "stage.face", "stage.anatomy", "stage.muscles"]
+    );
+    // Each stage's canonical output and its views: face 1 + 1, anatomy 1 + 1, muscles 1 + 3.
+    assert_eq!(summary.stats.unwrap().message_count, 8);
 
     // And our own reader agrees.
     let recorded = read_run(&path).unwrap();
@@ -226,32 +239,64 @@ fn export_writes_the_recorded_mesh_as_obj() {
 fn face_override_replaces_the_mesh_and_drops_the_texture() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    let scene = pipelines().join("default.toml");
     let face = pipelines().join("faces/ict_facekit/ict_skin_random00.obj");
+    let face = face.to_str().unwrap();
+    // The default scene maps anatomy, and this face has no landmark file: a clear error.
+    let scene = pipelines().join("default.toml");
     let output = skinage(&[
         "run",
         scene.to_str().unwrap(),
         "--face",
-        face.to_str().unwrap(),
+        face,
+        "--unit",
+        "cm",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(
+        stderr(&output).contains("--landmarks"),
+        "{}",
+        stderr(&output)
+    );
+    // A face-only scene runs it, with the unit and scale given on the command line.
+    let scene = dir.path().join("face-only.toml");
+    std::fs::write(
+        &scene,
+        "[scene]\nname = \"face-only\"\n[face]\nmesh = \"x.obj\"\nunit = \"m\"\nscale = 0.5\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("x.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n",
+    )
+    .unwrap();
+    let args = [
+        "run",
+        scene.to_str().unwrap(),
+        "--face",
+        face,
         "--unit",
         "cm",
         "--scale",
         "1",
         "--out",
         path.to_str().unwrap(),
-    ]);
+    ];
+    let output = skinage(&args);
     assert!(output.status.success(), "{}", stderr(&output));
     let recorded = read_run(&path).unwrap();
+    assert_eq!(recorded.stages.len(), 1);
     assert_eq!(recorded.stages[0].counts["triangles"], 22288);
     assert!(recorded.attachment("face.texture").is_none());
     assert_eq!(
         recorded.run_metadata["face_mesh_file"],
         "ict_skin_random00.obj"
     );
-    let (lo, hi) =
+    let mesh =
         FaceMesh::from_canonical(&recorded.messages_on("/face/canonical").next().unwrap().data)
-            .unwrap()
-            .bounds_m();
+            .unwrap();
+    let (lo, hi) = mesh.bounds_m();
     assert!(
         (hi.y - lo.y - 0.3321).abs() < 1e-3,
         "README: y −18.93 to 14.28 cm"

@@ -180,7 +180,10 @@ impl Atlas {
         for (region, seeds) in &raw.regions {
             for seed in seeds {
                 if !finite(seed) {
-                    return Err(invalid(format!("a seed of region `{}` is not finite", region.as_str())));
+                    return Err(invalid(format!(
+                        "a seed of region `{}` is not finite",
+                        region.as_str()
+                    )));
                 }
                 region_seeds.push((*region, point(*seed)));
                 if (seed[0] - 0.5).abs() > 1e-9 {
@@ -201,11 +204,17 @@ impl Atlas {
                 problem,
             };
             if m.side == Side::Left {
-                return Err(bad("give the right side (`side = \"right\"`); the left is its mirror image".into()));
+                return Err(bad(
+                    "give the right side (`side = \"right\"`); the left is its mirror image".into(),
+                ));
             }
             let along = m.rows.len();
             let across = m.rows.first().map_or(0, Vec::len);
-            let minimum_across = if m.kind == MuscleKind::Sphincter { 3 } else { 2 };
+            let minimum_across = if m.kind == MuscleKind::Sphincter {
+                3
+            } else {
+                2
+            };
             if along < 2 || across < minimum_across {
                 return Err(bad(format!(
                     "needs at least 2 rows of at least {minimum_across} key points, got {along} rows of {across}"
@@ -228,10 +237,14 @@ impl Atlas {
             check_grid(&grid, m.kind).map_err(bad)?;
             let centre = match (m.kind, m.centre) {
                 (MuscleKind::Sphincter, Some(c)) if finite(&c) => Some(point(c)),
-                (MuscleKind::Sphincter, _) => return Err(bad("a sphincter needs a finite `centre`".into())),
+                (MuscleKind::Sphincter, _) => {
+                    return Err(bad("a sphincter needs a finite `centre`".into()))
+                }
                 (MuscleKind::Linear, None) => None,
                 (MuscleKind::Linear, Some(_)) => {
-                    return Err(bad("a linear muscle has no `centre`: its attachment is row 0".into()))
+                    return Err(bad(
+                        "a linear muscle has no `centre`: its attachment is row 0".into(),
+                    ))
                 }
             };
             let twins: Vec<(String, Side, bool)> = match m.side {
@@ -253,7 +266,10 @@ impl Atlas {
                     side,
                     region: m.region,
                     centre: centre.map(map),
-                    grid: grid.iter().map(|column| column.iter().map(|&p| map(p)).collect()).collect(),
+                    grid: grid
+                        .iter()
+                        .map(|column| column.iter().map(|&p| map(p)).collect())
+                        .collect(),
                 });
             }
         }
@@ -280,7 +296,10 @@ fn check_grid(grid: &[Vec<Point2<f64>>], kind: MuscleKind) -> Result<(), String>
     for i in 0..across {
         for j in 0..along {
             if j + 1 < along && (grid[i][j + 1] - grid[i][j]).norm() < COINCIDENT {
-                return Err(format!("key points ({i}, {j}) and ({i}, {}) coincide: the grid is degenerate", j + 1));
+                return Err(format!(
+                    "key points ({i}, {j}) and ({i}, {}) coincide: the grid is degenerate",
+                    j + 1
+                ));
             }
             let next = match (i + 1 < across, kind) {
                 (true, _) => Some(i + 1),
@@ -289,7 +308,9 @@ fn check_grid(grid: &[Vec<Point2<f64>>], kind: MuscleKind) -> Result<(), String>
             };
             if let Some(k) = next {
                 if (grid[k][j] - grid[i][j]).norm() < COINCIDENT {
-                    return Err(format!("key points ({i}, {j}) and ({k}, {j}) coincide: the grid is degenerate"));
+                    return Err(format!(
+                        "key points ({i}, {j}) and ({k}, {j}) coincide: the grid is degenerate"
+                    ));
                 }
             }
         }

@@ -95,7 +95,11 @@ impl Landmarks {
     }
 
     /// The texture coordinate of feature `name` on `mesh`; `Ok(None)` if the file lacks it.
-    pub fn face_uv(&self, name: &str, mesh: &FaceMesh) -> Result<Option<Point2<f64>>, LandmarkError> {
+    pub fn face_uv(
+        &self,
+        name: &str,
+        mesh: &FaceMesh,
+    ) -> Result<Option<Point2<f64>>, LandmarkError> {
         let Some((_, landmark)) = self.features.iter().find(|(n, _)| n == name) else {
             return Ok(None);
         };
@@ -108,7 +112,11 @@ impl Landmarks {
             Landmark::Uv(uv) => Ok(Some(uv)),
             Landmark::Vertex(v) => {
                 if v.index() >= mesh.vertex_count() {
-                    return Err(bad(format!("vertex {} of a face with {}", v.0, mesh.vertex_count())));
+                    return Err(bad(format!(
+                        "vertex {} of a face with {}",
+                        v.0,
+                        mesh.vertex_count()
+                    )));
                 }
                 let mut uvs: Vec<Point2<f64>> = Vec::new();
                 for (t, corners) in mesh.triangle_vertices.iter().zip(&mesh.corner_texcoords) {

@@ -58,6 +58,9 @@ pub struct MappedMuscle {
     pub centre: Option<SurfacePoint>,
 }
 
+/// A feature point: its name, its atlas position, its position on this face's texture.
+pub type FeaturePair = (String, Point2<f64>, Point2<f64>);
+
 /// The anatomy stage's output.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AnatomyOutput {
@@ -65,7 +68,7 @@ pub struct AnatomyOutput {
     /// Region of every vertex of the face.
     pub vertex_regions: Vec<Region>,
     /// Each feature point: name, atlas position, position on this face's texture.
-    pub features: Vec<(String, Point2<f64>, Point2<f64>)>,
+    pub features: Vec<FeaturePair>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -119,7 +122,12 @@ struct SurfaceMapper<'a> {
 }
 
 impl SurfaceMapper<'_> {
-    fn map(&self, muscle: &str, point: String, atlas_uv: Point2<f64>) -> Result<SurfacePoint, AnatomyError> {
+    fn map(
+        &self,
+        muscle: &str,
+        point: String,
+        atlas_uv: Point2<f64>,
+    ) -> Result<SurfacePoint, AnatomyError> {
         let face_uv = self.warp.apply(atlas_uv);
         let hits = self.locator.locate(self.mesh, face_uv);
         let Some(&(triangle, weights)) = hits.first() else {
@@ -167,15 +175,16 @@ pub fn feature_warp(
     atlas: &Atlas,
     landmarks: &Landmarks,
     mesh: &FaceMesh,
-) -> Result<(ThinPlateSpline, Vec<(String, Point2<f64>, Point2<f64>)>), AnatomyError> {
+) -> Result<(ThinPlateSpline, Vec<FeaturePair>), AnatomyError> {
     let mut features = Vec::new();
     for (name, atlas_point) in &atlas.features {
-        let face_point = landmarks
-            .face_uv(name, mesh)?
-            .ok_or_else(|| AnatomyError::FeatureMissing {
-                feature: name.clone(),
-                landmarks: landmarks.path.clone(),
-            })?;
+        let face_point =
+            landmarks
+                .face_uv(name, mesh)?
+                .ok_or_else(|| AnatomyError::FeatureMissing {
+                    feature: name.clone(),
+                    landmarks: landmarks.path.clone(),
+                })?;
         features.push((name.clone(), *atlas_point, face_point));
     }
     let sources: Vec<Point2<f64>> = features.iter().map(|f| f.1).collect();
@@ -195,7 +204,9 @@ fn first_vertex_texcoords(mesh: &FaceMesh) -> Vec<Point2<f64>> {
             uvs[t[k].index()].get_or_insert(corners[k]);
         }
     }
-    uvs.into_iter().map(|uv| uv.unwrap_or(Point2::origin())).collect()
+    uvs.into_iter()
+        .map(|uv| uv.unwrap_or(Point2::origin()))
+        .collect()
 }
 
 /// Runs the anatomy stage.
@@ -243,7 +254,11 @@ pub fn map_anatomy(inputs: &AnatomyInputs<'_>) -> Result<AnatomyOutput, AnatomyE
         .map(|uv| {
             seeds
                 .iter()
-                .min_by(|a, b| (a.1 - uv).norm_squared().total_cmp(&(b.1 - uv).norm_squared()))
+                .min_by(|a, b| {
+                    (a.1 - uv)
+                        .norm_squared()
+                        .total_cmp(&(b.1 - uv).norm_squared())
+                })
                 .map(|s| s.0)
                 .unwrap_or(Region::Cheek)
         })

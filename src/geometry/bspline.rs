@@ -151,7 +151,9 @@ pub enum PatchError {
     TooFewPoints { across: usize, along: usize },
     #[error("rows of key points differ in length")]
     Ragged,
-    #[error("key points ({across}, {along}) and the next along the {direction} direction coincide")]
+    #[error(
+        "key points ({across}, {along}) and the next along the {direction} direction coincide"
+    )]
     Coincident {
         across: usize,
         along: usize,
@@ -213,14 +215,19 @@ fn averaged_knots(degree: usize, parameters: &[f64]) -> Vec<f64> {
 }
 
 /// Solves `A x = b` for each of several right-hand sides of points (one per column of b).
-fn solve_points(a: DMatrix<f64>, rhs: &[Vec<Point3<f64>>]) -> Result<Vec<Vec<Point3<f64>>>, PatchError> {
+fn solve_points(
+    a: DMatrix<f64>,
+    rhs: &[Vec<Point3<f64>>],
+) -> Result<Vec<Vec<Point3<f64>>>, PatchError> {
     let lu = a.lu();
     rhs.iter()
         .map(|points| {
             let n = points.len();
             let b = DMatrix::from_fn(n, 3, |r, c| points[r][c]);
             let x = lu.solve(&b).ok_or(PatchError::Singular)?;
-            Ok((0..n).map(|r| Point3::new(x[(r, 0)], x[(r, 1)], x[(r, 2)])).collect())
+            Ok((0..n)
+                .map(|r| Point3::new(x[(r, 0)], x[(r, 1)], x[(r, 2)]))
+                .collect())
         })
         .collect()
 }
@@ -239,7 +246,10 @@ fn interpolation_matrix(basis: &Basis, parameters: &[f64]) -> DMatrix<f64> {
 
 impl BSplinePatch {
     /// The patch through `grid[i][j]` (i across = u, j along = v).
-    pub fn interpolate(grid: &[Vec<Point3<f64>>], periodic_u: bool) -> Result<BSplinePatch, PatchError> {
+    pub fn interpolate(
+        grid: &[Vec<Point3<f64>>],
+        periodic_u: bool,
+    ) -> Result<BSplinePatch, PatchError> {
         let nu = grid.len();
         let nv = grid.first().map_or(0, Vec::len);
         if grid.iter().any(|row| row.len() != nv) {
@@ -258,8 +268,9 @@ impl BSplinePatch {
             degree: v_degree,
             knots: averaged_knots(v_degree, &v_parameters),
         };
-        let u_lines: Vec<Vec<Point3<f64>>> =
-            (0..nv).map(|j| (0..nu).map(|i| grid[i][j]).collect()).collect();
+        let u_lines: Vec<Vec<Point3<f64>>> = (0..nv)
+            .map(|j| (0..nu).map(|i| grid[i][j]).collect())
+            .collect();
         let (u_basis, u_parameters) = if periodic_u {
             let mut closed = u_lines.clone();
             for line in &mut closed {
@@ -285,8 +296,9 @@ impl BSplinePatch {
 
         // Curves along v through each column, then along u through the intermediate points.
         let columns = solve_points(interpolation_matrix(&v_basis, &v_parameters), grid)?;
-        let rows: Vec<Vec<Point3<f64>>> =
-            (0..nv).map(|j| (0..nu).map(|i| columns[i][j]).collect()).collect();
+        let rows: Vec<Vec<Point3<f64>>> = (0..nv)
+            .map(|j| (0..nu).map(|i| columns[i][j]).collect())
+            .collect();
         let solved_rows = solve_points(interpolation_matrix(&u_basis, &u_parameters), &rows)?;
         let mut control_points = vec![Point3::origin(); nu * nv];
         for (j, row) in solved_rows.iter().enumerate() {
@@ -336,7 +348,10 @@ impl BSplinePatch {
 
     /// The patch with every control point moved by `f` (contraction is such a map: B-splines
     /// are affine-invariant, so mapping control points maps the surface).
-    pub fn map_control_points(&self, f: impl Fn(usize, usize, Point3<f64>) -> Point3<f64>) -> BSplinePatch {
+    pub fn map_control_points(
+        &self,
+        f: impl Fn(usize, usize, Point3<f64>) -> Point3<f64>,
+    ) -> BSplinePatch {
         let nv = self.v_count();
         let mut out = self.clone();
         for (k, p) in out.control_points.iter_mut().enumerate() {
@@ -355,7 +370,11 @@ impl BSplinePatch {
     pub fn closest_point(&self, x: Point3<f64>) -> (f64, f64, f64) {
         const SAMPLES: usize = 16;
         let mut best = (0.0, 0.0, f64::INFINITY);
-        let u_samples = if self.u_basis.is_periodic() { SAMPLES } else { SAMPLES - 1 };
+        let u_samples = if self.u_basis.is_periodic() {
+            SAMPLES
+        } else {
+            SAMPLES - 1
+        };
         for a in 0..=SAMPLES {
             for b in 0..=SAMPLES {
                 let (u, v) = (a as f64 / u_samples as f64, b as f64 / SAMPLES as f64);

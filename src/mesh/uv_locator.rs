@@ -56,9 +56,19 @@ impl UvLocator {
         }
     }
 
-    fn cell_of(origin: Point2<f64>, cell: f64, columns: usize, rows: usize, p: Point2<f64>) -> (usize, usize) {
-        let c = ((p.x - origin.x) / cell).floor().clamp(0.0, (columns - 1) as f64) as usize;
-        let r = ((p.y - origin.y) / cell).floor().clamp(0.0, (rows - 1) as f64) as usize;
+    fn cell_of(
+        origin: Point2<f64>,
+        cell: f64,
+        columns: usize,
+        rows: usize,
+        p: Point2<f64>,
+    ) -> (usize, usize) {
+        let c = ((p.x - origin.x) / cell)
+            .floor()
+            .clamp(0.0, (columns - 1) as f64) as usize;
+        let r = ((p.y - origin.y) / cell)
+            .floor()
+            .clamp(0.0, (rows - 1) as f64) as usize;
         (c, r)
     }
 

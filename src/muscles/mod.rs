@@ -52,7 +52,12 @@ impl Default for TissueLayers {
         TissueLayers {
             thickness_m: Region::ALL
                 .iter()
-                .map(|r| (r.default_dermis_thickness_m(), r.default_hypodermis_thickness_m()))
+                .map(|r| {
+                    (
+                        r.default_dermis_thickness_m(),
+                        r.default_hypodermis_thickness_m(),
+                    )
+                })
                 .collect(),
         }
     }
@@ -165,12 +170,12 @@ fn build_patch(muscle: &MappedMuscle, layers: &TissueLayers) -> Result<Muscle, M
         .iter()
         .map(|column| column.iter().map(lower).collect())
         .collect();
-    let patch = BSplinePatch::interpolate(&grid, muscle.kind == MuscleKind::Sphincter).map_err(|source| {
-        MuscleError {
+    let patch = BSplinePatch::interpolate(&grid, muscle.kind == MuscleKind::Sphincter).map_err(
+        |source| MuscleError {
             muscle: muscle.name.clone(),
             source,
-        }
-    })?;
+        },
+    )?;
     Ok(Muscle {
         id: muscle.id,
         name: muscle.name.clone(),
@@ -262,7 +267,9 @@ pub fn build_muscles(
                 };
                 let better = match &best {
                     None => true,
-                    Some(b) => (candidate.margin, -candidate.distance_m) > (b.margin, -b.distance_m),
+                    Some(b) => {
+                        (candidate.margin, -candidate.distance_m) > (b.margin, -b.distance_m)
+                    }
                 };
                 if better {
                     best = Some(candidate);
@@ -313,10 +320,10 @@ pub fn build_muscles(
     })
 }
 
-/// Largest difference, m, between a muscle tie's rest length and the layer depth it spans (the
-/// muscle's dermis + hypodermis depth less the vertex's dermis): how far the interpolating patch
-/// strays from lying parallel to the skin, a check on the patch construction.
-pub fn max_tie_length_error_m(output: &MusclesOutput, layers: &TissueLayers) -> f64 {
+/// For each muscle tie, |rest length − the layer depth it spans| (the muscle's dermis +
+/// hypodermis depth less the vertex's dermis), m: how far the interpolating patch strays from
+/// lying parallel to the skin, a check on the patch construction.
+pub fn tie_length_errors_m(output: &MusclesOutput, layers: &TissueLayers) -> Vec<f64> {
     output
         .ties
         .iter()
@@ -333,10 +340,14 @@ pub fn max_tie_length_error_m(output: &MusclesOutput, layers: &TissueLayers) -> 
             }
             Tie::Anchor { .. } => None,
         })
-        .fold(0.0, f64::max)
+        .collect()
 }
 
-fn triangle_direction(mesh: &FaceMesh, t: usize, vertex_directions: &[Option<Vector3<f64>>]) -> Option<Vector3<f64>> {
+fn triangle_direction(
+    mesh: &FaceMesh,
+    t: usize,
+    vertex_directions: &[Option<Vector3<f64>>],
+) -> Option<Vector3<f64>> {
     let tied: Vec<Vector3<f64>> = mesh.triangle_vertices[t]
         .iter()
         .filter_map(|v| vertex_directions[v.index()])
@@ -345,9 +356,13 @@ fn triangle_direction(mesh: &FaceMesh, t: usize, vertex_directions: &[Option<Vec
         return None;
     }
     let reference = tied[0];
-    let sum = tied
-        .iter()
-        .fold(Vector3::zeros(), |acc, d| if d.dot(&reference) < 0.0 { acc - d } else { acc + d });
+    let sum = tied.iter().fold(Vector3::zeros(), |acc, d| {
+        if d.dot(&reference) < 0.0 {
+            acc - d
+        } else {
+            acc + d
+        }
+    });
     let [a, b, c] = mesh.triangle_points(crate::mesh::TriangleId(t as u32));
     let normal = (b - a).cross(&(c - a)).try_normalize(0.0)?;
     project_on_tangent_plane(sum, normal)
@@ -395,7 +410,11 @@ impl CanonicalEncode for MusclesOutput {
                     v,
                     rest_length_m,
                 } => {
-                    w.u8(1).u32(muscle.0 as u32).f64(*u).f64(*v).f64(*rest_length_m);
+                    w.u8(1)
+                        .u32(muscle.0 as u32)
+                        .f64(*u)
+                        .f64(*v)
+                        .f64(*rest_length_m);
                 }
                 Tie::Anchor {
                     anchor_m,

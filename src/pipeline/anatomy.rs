@@ -1,7 +1,9 @@
 //! Recording of stages `anatomy` and `muscles`: parameters, counts and views.
 
 use super::StageResult;
-use crate::anatomy::{self, AnatomyError, AnatomyInputs, AnatomyOutput, Atlas, Landmarks, MuscleKind};
+use crate::anatomy::{
+    self, AnatomyError, AnatomyInputs, AnatomyOutput, Atlas, Landmarks, MuscleKind,
+};
 use crate::mesh::FaceMesh;
 use crate::muscles::{self, MuscleError, MusclesOutput, Tie, TissueLayers};
 use crate::record::foxglove::{self, LineSet};
@@ -88,7 +90,11 @@ pub(super) fn run_anatomy_stage(
 }
 
 /// Iso-parameter lines of a patch: `lines` of each family, `samples` segments per line.
-pub fn patch_iso_segments(patch: &crate::geometry::bspline::BSplinePatch, lines: usize, samples: usize) -> Vec<[Point3<f64>; 2]> {
+pub fn patch_iso_segments(
+    patch: &crate::geometry::bspline::BSplinePatch,
+    lines: usize,
+    samples: usize,
+) -> Vec<[Point3<f64>; 2]> {
     let mut segments = Vec::new();
     let periodic = patch.u_basis.is_periodic();
     let u_lines = if periodic { lines } else { lines - 1 };
@@ -110,18 +116,41 @@ pub(super) fn run_muscles_stage(
     layers: &TissueLayers,
 ) -> Result<StageResult<MusclesOutput>, MuscleError> {
     let output = muscles::build_muscles(anatomy, mesh, layers)?;
-    let muscle_ties = output.ties.iter().filter(|t| matches!(t, Tie::Muscle { .. })).count();
-    let directed = output.triangle_directions.iter().filter(|d| d.is_some()).count();
+    let muscle_ties = output
+        .ties
+        .iter()
+        .filter(|t| matches!(t, Tie::Muscle { .. }))
+        .count();
+    let directed = output
+        .triangle_directions
+        .iter()
+        .filter(|d| d.is_some())
+        .count();
     let mut counts = BTreeMap::from([
         ("muscles".to_owned(), output.muscles.len() as u64),
         ("ties".to_owned(), muscle_ties as u64),
-        ("anchors".to_owned(), (output.ties.len() - muscle_ties) as u64),
+        (
+            "anchors".to_owned(),
+            (output.ties.len() - muscle_ties) as u64,
+        ),
         ("triangles_with_direction".to_owned(), directed as u64),
         (
             "tie_length_error_max_um".to_owned(),
-            (muscles::max_tie_length_error_m(&output, layers) * 1e6).round() as u64,
+            (muscles::tie_length_errors_m(&output, layers)
+                .into_iter()
+                .fold(0.0, f64::max)
+                * 1e6)
+                .round() as u64,
         ),
     ]);
+    let mut tie_errors_um = muscles::tie_length_errors_m(&output, layers);
+    tie_errors_um.sort_by(f64::total_cmp);
+    if let Some(p90) = tie_errors_um.get(tie_errors_um.len() * 9 / 10) {
+        counts.insert(
+            "tie_length_error_p90_um".to_owned(),
+            (p90 * 1e6).round() as u64,
+        );
+    }
     let mut warnings = Vec::new();
     for m in &output.muscles {
         let n = output
@@ -131,7 +160,10 @@ pub(super) fn run_muscles_stage(
             .count();
         counts.insert(format!("ties_{}", m.name), n as u64);
         if n == 0 {
-            warnings.push(format!("muscle `{}` has an empty footprint: no vertex lies over it", m.name));
+            warnings.push(format!(
+                "muscle `{}` has an empty footprint: no vertex lies over it",
+                m.name
+            ));
         }
     }
 
@@ -147,7 +179,10 @@ pub(super) fn run_muscles_stage(
         .collect();
     let mut tie_segments: Vec<Vec<[Point3<f64>; 2]>> = vec![Vec::new(); output.muscles.len()];
     for (v, tie) in output.ties.iter().enumerate() {
-        if let Tie::Muscle { muscle, u, v: w, .. } = tie {
+        if let Tie::Muscle {
+            muscle, u, v: w, ..
+        } = tie
+        {
             let target = output.muscles[muscle.index()].patch.point(*u, *w);
             tie_segments[muscle.index()].push([mesh.vertex_positions_m[v], target]);
         }

@@ -185,7 +185,10 @@ fn file_input(log: &RunLog, name: &str) -> StageInput {
 fn stage_input(log: &RunLog, stage: StageId) -> StageInput {
     StageInput {
         label: format!("stage:{}", stage.as_str()),
-        sha256: log.stage(stage).map(|s| s.record.output).unwrap_or(Sha256Digest([0; 32])),
+        sha256: log
+            .stage(stage)
+            .map(|s| s.record.output)
+            .unwrap_or(Sha256Digest([0; 32])),
     }
 }
 
@@ -217,7 +220,8 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
         face_inputs,
         || face::run_face_stage(&scene.face),
     )?;
-    let (Some(atlas_path), Some(landmarks_path)) = (&scene.atlas_path, &scene.face.landmarks_path) else {
+    let (Some(atlas_path), Some(landmarks_path)) = (&scene.atlas_path, &scene.face.landmarks_path)
+    else {
         return Ok(RunProducts {
             log,
             face: face.mesh,
@@ -230,11 +234,25 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
         file_input(&log, "face.landmarks"),
         stage_input(&log, StageId::Face),
     ];
-    let anatomy = record_stage(&mut log, StageId::Anatomy, Vec::new(), anatomy_inputs, || {
-        anatomy::run_anatomy_stage(atlas_path, landmarks_path, &scene.face.mesh_path, &face.mesh)
-    })?;
+    let anatomy = record_stage(
+        &mut log,
+        StageId::Anatomy,
+        Vec::new(),
+        anatomy_inputs,
+        || {
+            anatomy::run_anatomy_stage(
+                atlas_path,
+                landmarks_path,
+                &scene.face.mesh_path,
+                &face.mesh,
+            )
+        },
+    )?;
     let layers = TissueLayers::default();
-    let muscles_inputs = vec![stage_input(&log, StageId::Face), stage_input(&log, StageId::Anatomy)];
+    let muscles_inputs = vec![
+        stage_input(&log, StageId::Face),
+        stage_input(&log, StageId::Anatomy),
+    ];
     let muscles = record_stage(
         &mut log,
         StageId::Muscles,

@@ -34,7 +34,14 @@ pub struct Camera {
 impl Camera {
     /// Looks at the mesh bounds from +Z, turned by `yaw_deg` about +Y (positive turns the face to
     /// the viewer's right), fitting the bounds' central `fill` fraction into the picture.
-    pub fn framing(lo: Point3<f64>, hi: Point3<f64>, yaw_deg: f64, width: usize, height: usize, fill: f64) -> Camera {
+    pub fn framing(
+        lo: Point3<f64>,
+        hi: Point3<f64>,
+        yaw_deg: f64,
+        width: usize,
+        height: usize,
+        fill: f64,
+    ) -> Camera {
         let rotation = Rotation3::from_axis_angle(&Vector3::y_axis(), yaw_deg.to_radians());
         let centre = Point3::from((lo.coords + hi.coords) / 2.0);
         let extent = hi - lo;
@@ -95,7 +102,12 @@ impl Canvas {
     /// Draws triangles `corners[t]` (world positions) front to back with the z-buffer; `shade`
     /// gives each covered pixel's colour. A pixel is covered when its centre lies inside the
     /// triangle or on a left/top edge (the usual fill rule, so shared edges are drawn once).
-    pub fn draw_triangles(&mut self, camera: &Camera, corners: &[[Point3<f64>; 3]], mut shade: impl FnMut(&Fragment) -> [f32; 3]) {
+    pub fn draw_triangles(
+        &mut self,
+        camera: &Camera,
+        corners: &[[Point3<f64>; 3]],
+        mut shade: impl FnMut(&Fragment) -> [f32; 3],
+    ) {
         for (t, triangle) in corners.iter().enumerate() {
             let projected = triangle.map(|p| camera.project(p));
             let [(a, za), (b, zb), (c, zc)] = projected;
@@ -124,14 +136,23 @@ impl Canvas {
                         continue;
                     }
                     self.depth[k] = z;
-                    self.color[k] = shade(&Fragment { triangle: t, weights: w });
+                    self.color[k] = shade(&Fragment {
+                        triangle: t,
+                        weights: w,
+                    });
                 }
             }
         }
     }
 
     /// Draws segments over everything (no depth test), `radius_px` thick.
-    pub fn draw_segments(&mut self, camera: &Camera, segments: &[[Point3<f64>; 2]], color: [f32; 3], radius_px: f64) {
+    pub fn draw_segments(
+        &mut self,
+        camera: &Camera,
+        segments: &[[Point3<f64>; 2]],
+        color: [f32; 3],
+        radius_px: f64,
+    ) {
         for [p, q] in segments {
             let (a, _) = camera.project(*p);
             let (b, _) = camera.project(*q);
@@ -228,7 +249,11 @@ impl Texture {
         let (width, height) = (rgb.width() as usize, rgb.height() as usize);
         let lut: Vec<f32> = (0..=255u8).map(decode_srgb).collect();
         let texels = rgb.pixels().map(|p| p.0.map(|c| lut[c as usize])).collect();
-        Ok(Texture { width, height, texels })
+        Ok(Texture {
+            width,
+            height,
+            texels,
+        })
     }
 
     pub fn sample(&self, uv: Point2<f64>) -> [f32; 3] {
@@ -238,13 +263,11 @@ impl Texture {
         let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
         let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
         let at = |x: usize, y: usize| self.texels[y * self.width + x];
-        let mut out = [0.0; 3];
-        for k in 0..3 {
+        std::array::from_fn(|k| {
             let top = at(x0, y0)[k] * (1.0 - fx) + at(x1, y0)[k] * fx;
             let bottom = at(x0, y1)[k] * (1.0 - fx) + at(x1, y1)[k] * fx;
-            out[k] = top * (1.0 - fy) + bottom * fy;
-        }
-        out
+            top * (1.0 - fy) + bottom * fy
+        })
     }
 }
 
@@ -252,7 +275,10 @@ impl Texture {
 pub fn write_png(path: &Path, image: &RgbImage) -> std::io::Result<()> {
     let mut bytes = Vec::new();
     image
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
         .map_err(std::io::Error::other)?;
     crate::record::write_file_atomically(path, &bytes)
 }

@@ -48,9 +48,14 @@ pub fn render_muscle_overlay(
     let (lo, hi) = muscle_bounds(muscles).unwrap_or_else(|| mesh.bounds_m());
     let mut out = RgbImage::new((panel_width * views.len()) as u32, panel_height as u32);
     for (k, view) in views.iter().enumerate() {
-        let camera = Camera::framing(lo, hi, view.yaw_deg, panel_width, panel_height, 0.92).scaled(SUPERSAMPLE);
+        let camera = Camera::framing(lo, hi, view.yaw_deg, panel_width, panel_height, 0.92)
+            .scaled(SUPERSAMPLE);
         let light = camera.toward_viewer();
-        let mut canvas = Canvas::new(panel_width * SUPERSAMPLE, panel_height * SUPERSAMPLE, [0.02, 0.02, 0.03]);
+        let mut canvas = Canvas::new(
+            panel_width * SUPERSAMPLE,
+            panel_height * SUPERSAMPLE,
+            [0.02, 0.02, 0.03],
+        );
         canvas.draw_triangles(&camera, &corners, |f| {
             let t = f.triangle;
             let [a, b, c] = mesh.triangle_vertices[t];
@@ -64,9 +69,10 @@ pub fn render_muscle_overlay(
                 }
                 None => SKIN_WITHOUT_TEXTURE,
             };
-            let n = (normals[a.index()] * w[0] + normals[b.index()] * w[1] + normals[c.index()] * w[2])
-                .try_normalize(0.0)
-                .unwrap_or(light);
+            let n =
+                (normals[a.index()] * w[0] + normals[b.index()] * w[1] + normals[c.index()] * w[2])
+                    .try_normalize(0.0)
+                    .unwrap_or(light);
             let lambert = (0.25 + 0.75 * n.dot(&light).max(0.0)) as f32;
             let mut colour = base;
             let mut tint_weight = 0.0f32;
@@ -94,7 +100,12 @@ pub fn render_muscle_overlay(
                 .filter(|[p, _]| normals_face_viewer(p, &camera, lo, hi))
                 .collect();
             let c = rgb(m.id.index());
-            canvas.draw_segments(&camera, &visible, c.map(|x| x * 0.8), 1.0 * SUPERSAMPLE as f64);
+            canvas.draw_segments(
+                &camera,
+                &visible,
+                c.map(|x| x * 0.8),
+                1.0 * SUPERSAMPLE as f64,
+            );
         }
         let panel = canvas.downsample(SUPERSAMPLE);
         image::imageops::replace(&mut out, &panel, (k * panel_width) as i64, 0);
@@ -110,7 +121,10 @@ fn normals_face_viewer(p: &Point3<f64>, camera: &Camera, lo: Point3<f64>, hi: Po
 
 /// The region worth framing: the muscles' control points, grown by 35 % on every side.
 fn muscle_bounds(muscles: &MusclesOutput) -> Option<(Point3<f64>, Point3<f64>)> {
-    let mut points = muscles.muscles.iter().flat_map(|m| m.patch.control_points.iter());
+    let mut points = muscles
+        .muscles
+        .iter()
+        .flat_map(|m| m.patch.control_points.iter());
     let first = *points.next()?;
     let (lo, hi) = points.fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
     let grow = (hi - lo) * 0.35;

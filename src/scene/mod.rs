@@ -272,13 +272,12 @@ impl Scene {
                 })
             }
             None if beside.is_file() => Some(beside),
-            None if self.atlas_path.is_some() => {
-                return Err(SceneError::Missing {
-                    path: self.source_path.clone(),
-                    key: "--landmarks",
-                    reason: "the scene maps anatomy, and no <face>.landmarks.toml lies beside the new face",
-                })
-            }
+            None if self.atlas_path.is_some() => return Err(SceneError::Missing {
+                path: self.source_path.clone(),
+                key: "--landmarks",
+                reason:
+                    "the scene maps anatomy, and no <face>.landmarks.toml lies beside the new face",
+            }),
             None => None,
         };
         self.face.mesh_path = mesh_path;

@@ -70,3 +70,27 @@ pub fn grid_obj(n: usize, size: f64) -> String {
     }
     text
 }
+
+/// The canonical face deformed by a smooth non-rigid map (widths, lengths, a bulge and a shear,
+/// all smooth functions of position), written as OBJ text with the original UVs and faces.
+pub fn deformed_canonical_obj(strength: f64, phase: f64) -> String {
+    let text = std::fs::read_to_string(canonical_obj()).unwrap();
+    let mut out = String::new();
+    for line in text.lines() {
+        if let Some(rest) = line.strip_prefix("v ") {
+            let v: Vec<f64> = rest
+                .split_whitespace()
+                .map(|t| t.parse().unwrap())
+                .collect();
+            let (x, y, z) = (v[0], v[1], v[2]);
+            let x2 = x * (1.0 + 0.18 * strength * (0.2 * y + phase).cos());
+            let y2 = y * (1.0 + 0.12 * strength) + 0.4 * strength * (0.3 * x + phase).sin();
+            let z2 = z + 0.8 * strength * (-(x * x + (y + 2.0) * (y + 2.0)) / 30.0).exp();
+            out += &format!("v {x2} {y2} {z2}\n");
+        } else {
+            out += line;
+            out.push('\n');
+        }
+    }
+    out
+}

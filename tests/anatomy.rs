@@ -1,0 +1,518 @@
+//! Anatomy and muscles against analytic cases (a flat sheet, where every answer is known), the
+//! shipped faces, deformed faces, and bad atlases.
+
+mod common;
+
+use common::*;
+use nalgebra::{Point2, Point3, Vector3};
+use skinage::anatomy::{
+    feature_warp, map_anatomy, AnatomyError, AnatomyInputs, Atlas, AtlasError, Landmarks,
+    MuscleKind, Region,
+};
+use skinage::mesh::{parse_obj, LengthUnit, LoadOptions};
+use skinage::muscles::{build_muscles, Tie, TissueLayers};
+use std::path::Path;
+
+const METRES: LoadOptions = LoadOptions {
+    unit: LengthUnit::M,
+    scale: 1.0,
+};
+
+/// A 10 cm flat square with UV = position / 10 cm; a linear muscle along +y at x = 1.5–3.5 cm
+/// and a circular sphincter of radius 1–2 cm centred at (7, 5) cm.
+const FLAT_ATLAS: &str = r#"
+[atlas]
+name = "flat"
+[features]
+a = [0.0, 0.0]
+b = [1.0, 0.0]
+c = [1.0, 1.0]
+d = [0.0, 1.0]
+e = [0.5, 0.5]
+[regions]
+forehead = [[0.5, 0.5]]
+[[muscle]]
+name = "strap"
+kind = "linear"
+side = "midline"
+region = "forehead"
+rows = [
+  [[0.15, 0.2], [0.25, 0.2], [0.35, 0.2]],
+  [[0.15, 0.4], [0.25, 0.4], [0.35, 0.4]],
+  [[0.15, 0.6], [0.25, 0.6], [0.35, 0.6]],
+  [[0.15, 0.8], [0.25, 0.8], [0.35, 0.8]],
+]
+[[muscle]]
+name = "ring"
+kind = "sphincter"
+side = "midline"
+region = "forehead"
+centre = [0.7, 0.5]
+rows = [
+  [[0.80, 0.5], [0.770711, 0.570711], [0.7, 0.6], [0.629289, 0.570711], [0.6, 0.5], [0.629289, 0.429289], [0.7, 0.4], [0.770711, 0.429289]],
+  [[0.90, 0.5], [0.841421, 0.641421], [0.7, 0.7], [0.558579, 0.641421], [0.5, 0.5], [0.558579, 0.358579], [0.7, 0.3], [0.841421, 0.358579]],
+]
+"#;
+
+const FLAT_LANDMARKS: &str = r#"
+[features]
+a = { uv = [0.0, 0.0] }
+b = { uv = [1.0, 0.0] }
+c = { uv = [1.0, 1.0] }
+d = { uv = [0.0, 1.0] }
+e = { uv = [0.5, 0.5] }
+"#;
+
+fn flat() -> (skinage::mesh::FaceMesh, Atlas, Landmarks) {
+    let (mesh, _) = parse_obj(Path::new("flat.obj"), &grid_obj(20, 0.1), METRES).unwrap();
+    let atlas = Atlas::parse(Path::new("atlas.toml"), FLAT_ATLAS).unwrap();
+    let landmarks = Landmarks::parse(Path::new("flat.landmarks.toml"), FLAT_LANDMARKS).unwrap();
+    (mesh, atlas, landmarks)
+}
+
+#[test]
+fn on_a_flat_sheet_key_points_ties_and_directions_are_exact() {
+    let (mesh, atlas, landmarks) = flat();
+    let anatomy = map_anatomy(&AnatomyInputs {
+        atlas: &atlas,
+        landmarks: &landmarks,
+        mesh: &mesh,
+        face_path: Path::new("flat.obj"),
+    })
+    .unwrap();
+    // Key point (0, 0) sits on the vertex at (1.5 cm, 2 cm): it maps onto it.
+    let corner = anatomy.muscles[0].key_points[0][0].position_m;
+    assert!(
+        (corner - Point3::new(0.015, 0.02, 0.0)).norm() < 1e-15,
+        "{corner}"
+    );
+    assert!(anatomy
+        .vertex_regions
+        .iter()
+        .all(|&r| r == Region::Forehead));
+
+    let layers = TissueLayers::default();
+    let (dermis, hypodermis) = (
+        layers.dermis_m(Region::Forehead),
+        layers.hypodermis_m(Region::Forehead),
+    );
+    let muscles = build_muscles(&anatomy, &mesh, &layers).unwrap();
+    let normals = mesh.vertex_normals();
+    assert!(normals.iter().all(|n| (n - Vector3::z()).norm() < 1e-12));
+    let (mut strap, mut ring) = (0, 0);
+    for (v, tie) in muscles.ties.iter().enumerate() {
+        let x = mesh.vertex_positions_m[v];
+        match *tie {
+            Tie::Muscle {
+                muscle,
+                rest_length_m,
+                ..
+            } => {
+                // The patch lies exactly one dermis + hypodermis below the flat skin.
+                assert!(
+                    (rest_length_m - hypodermis).abs() < 1e-12,
+                    "{rest_length_m}"
+                );
+                let d = muscles.vertex_directions[v].unwrap();
+                if muscle.0 == 0 {
+                    strap += 1;
+                    assert!((0.015..=0.035).contains(&x.x) && (0.02..=0.08).contains(&x.y));
+                    assert!(d.y.abs() > 1.0 - 1e-9, "linear fibres run along y: {d}");
+                } else {
+                    ring += 1;
+                    let radial = Vector3::new(x.x - 0.07, x.y - 0.05, 0.0).normalize();
+                    assert!(
+                        d.dot(&radial).abs() < 0.03,
+                        "sphincter fibres run around: {d}"
+                    );
+                }
+            }
+            Tie::Anchor {
+                anchor_m,
+                rest_length_m,
+            } => {
+                assert_eq!(rest_length_m, hypodermis);
+                assert!((anchor_m - Point3::new(x.x, x.y, -(dermis + hypodermis))).norm() < 1e-15);
+            }
+        }
+    }
+    // 5 × 13 grid vertices lie strictly inside the strap (x 1.5–3.5 cm, y 2–8 cm).
+    assert!(strap >= 3 * 11, "{strap}");
+    assert!(ring > 20, "{ring}");
+    // Triangles inside a muscle get its direction; those far from both get none.
+    assert!(muscles.triangle_directions.iter().any(|d| d.is_some()));
+    assert!(muscles.triangle_directions[0].is_none());
+}
+
+#[test]
+fn contraction_zero_is_the_identity_and_linear_muscles_pull_toward_their_attachment() {
+    let (mesh, atlas, landmarks) = flat();
+    let anatomy = map_anatomy(&AnatomyInputs {
+        atlas: &atlas,
+        landmarks: &landmarks,
+        mesh: &mesh,
+        face_path: Path::new("flat.obj"),
+    })
+    .unwrap();
+    let muscles = build_muscles(&anatomy, &mesh, &TissueLayers::default()).unwrap();
+    for m in &muscles.muscles {
+        assert_eq!(m.contracted(0.0), m.patch);
+    }
+    let strap = &muscles.muscles[0];
+    let half = strap.contracted(0.5);
+    for u in [0.0, 0.3, 1.0] {
+        let root = strap.patch.point(u, 0.0);
+        assert!(
+            (half.point(u, 0.0) - root).norm() < 1e-15,
+            "the attachment stays"
+        );
+        let expected = root + (strap.patch.point(u, 1.0) - root) * 0.5;
+        assert!((half.point(u, 1.0) - expected).norm() < 1e-15);
+    }
+    let ring = &muscles.muscles[1];
+    assert_eq!(ring.kind, MuscleKind::Sphincter);
+    let centre = ring.centre_m.unwrap();
+    let full = ring.contracted(1.0);
+    assert!((full.point(0.3, 0.6) - centre).norm() < 1e-15);
+}
+
+#[test]
+fn the_warp_maps_atlas_features_onto_the_face_exactly() {
+    let atlas = Atlas::load(&pipelines().join("anatomy/atlas.toml")).unwrap();
+    for (face, landmarks, unit) in [
+        (
+            "faces/lee_perry_smith/head.obj",
+            "faces/lee_perry_smith/landmarks.toml",
+            LengthUnit::M,
+        ),
+        (
+            "faces/mediapipe/canonical_face_model.obj",
+            "faces/mediapipe/landmarks.toml",
+            LengthUnit::Cm,
+        ),
+    ] {
+        let (mesh, _) =
+            skinage::mesh::load_obj(&pipelines().join(face), LoadOptions { unit, scale: 1.0 })
+                .unwrap();
+        let landmarks = Landmarks::load(&pipelines().join(landmarks)).unwrap();
+        let (warp, features) = feature_warp(&atlas, &landmarks, &mesh).unwrap();
+        assert_eq!(features.len(), atlas.features.len());
+        for (name, atlas_point, face_point) in features {
+            assert!(
+                (warp.apply(atlas_point) - face_point).norm() < 1e-12,
+                "{face}: {name}"
+            );
+        }
+    }
+}
+
+/// On the canonical face the atlas's features are its own landmarks, so the warp is the
+/// identity and a key point placed at a vertex's UV lands on that vertex.
+#[test]
+fn a_key_point_at_a_vertex_uv_maps_to_that_vertex() {
+    let (mesh, _) = skinage::mesh::load_obj(
+        &canonical_obj(),
+        LoadOptions {
+            unit: LengthUnit::Cm,
+            scale: 1.0,
+        },
+    )
+    .unwrap();
+    let atlas_text = std::fs::read_to_string(pipelines().join("anatomy/atlas.toml")).unwrap();
+    let uv_of = |v: usize| {
+        let (t, k) = mesh
+            .triangle_vertices
+            .iter()
+            .enumerate()
+            .find_map(|(t, tri)| tri.iter().position(|x| x.index() == v).map(|k| (t, k)))
+            .unwrap();
+        mesh.corner_texcoords[t][k]
+    };
+    let (a, b, c, d) = (uv_of(1), uv_of(4), uv_of(5), uv_of(195));
+    let extra = format!(
+        "\n[[muscle]]\nname = \"probe\"\nkind = \"linear\"\nside = \"midline\"\nregion = \"nose\"\nrows = [[[{}, {}], [{}, {}]], [[{}, {}], [{}, {}]]]\n",
+        a.x, a.y, b.x, b.y, c.x, c.y, d.x, d.y
+    );
+    let atlas = Atlas::parse(Path::new("atlas.toml"), &(atlas_text + &extra)).unwrap();
+    let landmarks = Landmarks::load(&pipelines().join("faces/mediapipe/landmarks.toml")).unwrap();
+    let anatomy = map_anatomy(&AnatomyInputs {
+        atlas: &atlas,
+        landmarks: &landmarks,
+        mesh: &mesh,
+        face_path: &canonical_obj(),
+    })
+    .unwrap();
+    let probe = anatomy.muscles.iter().find(|m| m.name == "probe").unwrap();
+    for (point, vertex) in [
+        (&probe.key_points[0][0], 1),
+        (&probe.key_points[1][0], 4),
+        (&probe.key_points[0][1], 5),
+        (&probe.key_points[1][1], 195),
+    ] {
+        let error = (point.position_m - mesh.vertex_positions_m[vertex]).norm();
+        assert!(error < 1e-12, "vertex {vertex}: {error:e} m");
+    }
+}
+
+#[test]
+fn every_muscle_has_a_footprint_on_the_shipped_faces() {
+    for scene in ["default.toml", "canonical_refined.toml"] {
+        let scene = skinage::scene::Scene::load(&pipelines().join(scene)).unwrap();
+        let products = skinage::pipeline::run_products(&scene).unwrap();
+        let muscles = products.muscles.unwrap();
+        assert_eq!(muscles.muscles.len(), 19);
+        for m in &muscles.muscles {
+            let ties = muscles
+                .ties
+                .iter()
+                .filter(|t| matches!(t, Tie::Muscle { muscle, .. } if *muscle == m.id))
+                .count();
+            assert!(
+                ties > 0,
+                "{}: `{}` has an empty footprint",
+                scene.name,
+                m.name
+            );
+        }
+        let record = products
+            .log
+            .stage(skinage::pipeline::StageId::Muscles)
+            .unwrap();
+        assert!(
+            record.record.warnings.is_empty(),
+            "{:?}",
+            record.record.warnings
+        );
+    }
+}
+
+/// Faces of other shapes with the canonical topology: the same atlas lands on the same UV
+/// triangles with the same weights, so the key points move with the face.
+#[test]
+fn the_atlas_follows_deformed_faces() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = pipelines().join("canonical_refined.toml");
+    let base =
+        skinage::pipeline::run_products(&skinage::scene::Scene::load(&scene).unwrap()).unwrap();
+    let base_anatomy = base.anatomy.unwrap();
+    for (k, (strength, phase)) in [(1.0, 0.3), (-0.8, 1.7)].into_iter().enumerate() {
+        let obj = dir.path().join(format!("deformed{k}.obj"));
+        std::fs::write(&obj, deformed_canonical_obj(strength, phase)).unwrap();
+        let landmarks = pipelines().join("faces/mediapipe/landmarks.toml");
+        let deformed_scene = skinage::scene::Scene::load(&scene)
+            .unwrap()
+            .with_face(obj.clone(), None, None, Some(landmarks.clone()))
+            .unwrap();
+        let products = skinage::pipeline::run_products(&deformed_scene).unwrap();
+        let anatomy = products.anatomy.unwrap();
+        let mut moved = 0.0f64;
+        for (a, b) in base_anatomy.muscles.iter().zip(&anatomy.muscles) {
+            for (ca, cb) in a.key_points.iter().zip(&b.key_points) {
+                for (pa, pb) in ca.iter().zip(cb) {
+                    assert_eq!(pa.triangle, pb.triangle);
+                    assert!(pa
+                        .weights
+                        .iter()
+                        .zip(&pb.weights)
+                        .all(|(x, y)| (x - y).abs() < 1e-12));
+                    let expected = skinage::geometry::interpolate_3d(
+                        pb.weights,
+                        products.face.triangle_points(pb.triangle),
+                    );
+                    assert!((pb.position_m - expected).norm() < 1e-15);
+                    moved = moved.max((pa.position_m - pb.position_m).norm());
+                }
+            }
+        }
+        assert!(
+            moved > 2e-3,
+            "the deformation moves key points by millimetres: {moved}"
+        );
+        let muscles = products.muscles.unwrap();
+        assert!(
+            muscles
+                .ties
+                .iter()
+                .filter(|t| matches!(t, Tie::Muscle { .. }))
+                .count()
+                > 1000
+        );
+        if let Ok(folder) = std::env::var("SKINAGE_KEEP_PICTURES") {
+            let out = Path::new(&folder).join(format!("deformed{k}-muscles.png"));
+            let output = skinage(&[
+                "overlay",
+                scene.to_str().unwrap(),
+                "--face",
+                obj.to_str().unwrap(),
+                "--landmarks",
+                landmarks.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            assert!(output.status.success(), "{}", stderr(&output));
+        }
+    }
+}
+
+fn atlas_error(text: &str) -> String {
+    match Atlas::parse(Path::new("bad-atlas.toml"), text) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("accepted:\n{text}"),
+    }
+}
+
+#[test]
+fn bad_atlases_are_refused_naming_the_muscle() {
+    let missing = FLAT_ATLAS.replace(
+        "[[0.15, 0.6], [0.25, 0.6], [0.35, 0.6]]",
+        "[[0.15, 0.6], [0.25, 0.6]]",
+    );
+    let message = atlas_error(&missing);
+    assert!(
+        message.contains("strap") && message.contains("key point is missing"),
+        "{message}"
+    );
+    let coincident = FLAT_ATLAS.replace(
+        "[[0.15, 0.6], [0.25, 0.6], [0.35, 0.6]]",
+        "[[0.15, 0.4], [0.25, 0.6], [0.35, 0.6]]",
+    );
+    let message = atlas_error(&coincident);
+    assert!(
+        message.contains("strap") && message.contains("coincide"),
+        "{message}"
+    );
+    let message = atlas_error(&FLAT_ATLAS.replace("centre = [0.7, 0.5]\n", ""));
+    assert!(
+        message.contains("ring") && message.contains("centre"),
+        "{message}"
+    );
+    let message = atlas_error(&FLAT_ATLAS.replace("kind = \"linear\"", "kind = \"circular\""));
+    assert!(
+        message.contains("bad-atlas.toml") && message.contains("circular"),
+        "{message}"
+    );
+    assert!(matches!(
+        Atlas::load(Path::new("/nowhere/atlas.toml")),
+        Err(AtlasError::Unreadable { .. })
+    ));
+}
+
+#[test]
+fn a_feature_missing_on_the_face_is_an_error_naming_it() {
+    let (mesh, atlas, _) = flat();
+    let landmarks = Landmarks::parse(
+        Path::new("flat.landmarks.toml"),
+        &FLAT_LANDMARKS.replace("e = { uv = [0.5, 0.5] }\n", ""),
+    )
+    .unwrap();
+    let err = map_anatomy(&AnatomyInputs {
+        atlas: &atlas,
+        landmarks: &landmarks,
+        mesh: &mesh,
+        face_path: Path::new("flat.obj"),
+    })
+    .unwrap_err();
+    assert!(
+        matches!(&err, AnatomyError::FeatureMissing { feature, .. } if feature == "e"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("flat.landmarks.toml"));
+}
+
+#[test]
+fn a_key_point_outside_the_uv_chart_is_an_error() {
+    let (mesh, _, landmarks) = flat();
+    let atlas = Atlas::parse(
+        Path::new("atlas.toml"),
+        &FLAT_ATLAS.replace("[0.35, 0.8]]", "[1.35, 0.8]]"),
+    )
+    .unwrap();
+    let err = map_anatomy(&AnatomyInputs {
+        atlas: &atlas,
+        landmarks: &landmarks,
+        mesh: &mesh,
+        face_path: Path::new("flat.obj"),
+    })
+    .unwrap_err();
+    assert!(
+        matches!(&err, AnatomyError::OutsideChart { muscle, .. } if muscle == "strap"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("key point (2, 3)"), "{err}");
+}
+
+#[test]
+fn overlapping_uv_triangles_at_different_places_are_an_error() {
+    // Two triangles 5 cm apart share one UV triangle.
+    let text = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.05\nv 0.1 0 0.05\nv 0 0.1 0.05\n\
+                vt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\nf 4/1 5/2 6/3\n";
+    let (mesh, _) = parse_obj(Path::new("folded.obj"), text, METRES).unwrap();
+    let atlas = Atlas::parse(
+        Path::new("atlas.toml"),
+        r#"
+[atlas]
+name = "t"
+[features]
+a = [0.0, 0.0]
+b = [1.0, 0.0]
+c = [0.0, 1.0]
+[regions]
+cheek = [[0.2, 0.2]]
+[[muscle]]
+name = "m"
+kind = "linear"
+side = "midline"
+region = "cheek"
+rows = [[[0.1, 0.1], [0.2, 0.1]], [[0.1, 0.2], [0.2, 0.2]]]
+"#,
+    )
+    .unwrap();
+    let landmarks = Landmarks::parse(
+        Path::new("l.toml"),
+        "[features]\na = { uv = [0.0, 0.0] }\nb = { uv = [1.0, 0.0] }\nc = { uv = [0.0, 1.0] }\n",
+    )
+    .unwrap();
+    let err = map_anatomy(&AnatomyInputs {
+        atlas: &atlas,
+        landmarks: &landmarks,
+        mesh: &mesh,
+        face_path: Path::new("folded.obj"),
+    })
+    .unwrap_err();
+    assert!(matches!(err, AnatomyError::OverlappingUv { .. }), "{err}");
+    assert!(err.to_string().contains("folded.obj"));
+    let _ = Point2::new(0.0, 0.0);
+}
+
+#[test]
+fn the_cli_reports_a_bad_atlas_without_clobbering_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let atlas = dir.path().join("atlas.toml");
+    std::fs::write(
+        &atlas,
+        FLAT_ATLAS.replace("[[0.15, 0.6], [0.25, 0.6], [0.35, 0.6]]", "[[0.15, 0.6]]"),
+    )
+    .unwrap();
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, format!(
+        "[scene]\nname = \"s\"\n[face]\nmesh = {:?}\nunit = \"cm\"\nlandmarks = {:?}\n[anatomy]\natlas = {:?}\n",
+        canonical_obj().display().to_string(),
+        pipelines().join("faces/mediapipe/landmarks.toml").display().to_string(),
+        atlas.display().to_string()
+    )).unwrap();
+    let out = dir.path().join("s.mcap");
+    std::fs::write(&out, b"earlier").unwrap();
+    let output = skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let message = stderr(&output);
+    assert!(
+        message.contains("atlas.toml") && message.contains("strap"),
+        "{message}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), b"earlier");
+}
