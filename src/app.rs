@@ -79,8 +79,10 @@ fn run_command(
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scene.name)));
     let pool = thread_pool(threads)?;
-    let log = pool.install(|| pipeline::run(&scene))?;
-    record::write_run(&out, &log)?;
+    let products = pool.install(|| pipeline::run_products(&scene))?;
+    let log = &products.log;
+    record::write_run(&out, log)?;
+    let pictures = write_expression_pictures(&products, &out)?;
     for stage in &log.stages {
         print_stage_line(&stage.record);
         for warning in &stage.record.warnings {
@@ -88,7 +90,58 @@ fn run_command(
         }
     }
     println!("wrote {}", out.display());
+    for picture in pictures {
+        println!("wrote {}", picture.display());
+    }
     Ok(Outcome::Success)
+}
+
+/// For each expression, its peak frame (largest total bulge): the bulge heights (0–0.5 mm) and
+/// the strain across the wrinkle lines (−0.2 to +0.2) on the deformed face, as PNGs beside the run.
+fn write_expression_pictures(products: &pipeline::RunProducts, out: &Path) -> Result<Vec<PathBuf>> {
+    let Some(muscles) = &products.muscles else {
+        return Ok(Vec::new());
+    };
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let folder = out.parent().unwrap_or(Path::new("."));
+    let mut written = Vec::new();
+    for expression in &products.expressions {
+        let Some(peak) = expression.frames.iter().max_by(|a, b| {
+            a.bulge_m
+                .iter()
+                .sum::<f64>()
+                .total_cmp(&b.bulge_m.iter().sum::<f64>())
+        }) else {
+            continue;
+        };
+        let positions: Vec<nalgebra::Point3<f64>> = peak
+            .positions_m
+            .iter()
+            .map(|p| nalgebra::Point3::from(*p))
+            .collect();
+        for (what, values, range) in [
+            ("bulge", &peak.bulge_m, (0.0, 0.5e-3)),
+            ("strain", &peak.strain_across, (-0.2, 0.2)),
+        ] {
+            let image = render::render_scalar_field(
+                &products.face,
+                &positions,
+                values,
+                range,
+                muscles,
+                480,
+                540,
+            );
+            let path = folder.join(format!("{stem}-{}-{what}.png", expression.name));
+            render::write_png(&path, &image)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            written.push(path);
+        }
+    }
+    Ok(written)
 }
 
 fn overlay_command(
@@ -140,7 +193,7 @@ fn print_stage_line(record: &StageRecord) {
         .collect();
     println!(
         "{:<10} v{}  key {}  output {}  {:>8.3} s  {}",
-        record.stage.as_str(),
+        record.name(),
         record.version,
         record.key.short(),
         record.output.short(),
@@ -155,7 +208,7 @@ fn inspect_json(run: &RecordedRun) -> serde_json::Value {
         .iter()
         .map(|s| {
             serde_json::json!({
-                "name": s.stage.as_str(),
+                "name": s.name(),
                 "version": s.version,
                 "key": s.key.to_hex(),
                 "output": s.output.to_hex(),
@@ -276,14 +329,14 @@ fn inspect_command(
 /// the typed stage id, never from strings in the file.
 fn export_meshes(run: &RecordedRun, folder: &Path) -> Result<()> {
     for record in &run.stages {
-        let topic = record.stage.canonical_topic();
+        let topic = record.canonical_topic();
         let Some(message) = run.messages_on(&topic).next() else {
             continue;
         };
         let mesh = match record.stage {
             StageId::Face => FaceMesh::from_canonical(&message.data)
                 .with_context(|| format!("{}: stage `face` output", run.path.display()))?,
-            StageId::Anatomy | StageId::Muscles => continue,
+            StageId::Anatomy | StageId::Muscles | StageId::Expressions => continue,
         };
         let file = folder.join(format!("{}.obj", record.stage.as_str()));
         let comment = format!(

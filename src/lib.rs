@@ -36,3 +36,4 @@ pub mod pipeline;
 pub mod record;
 pub mod render;
 pub mod scene;
+pub mod skin;

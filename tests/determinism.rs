@@ -25,8 +25,14 @@ fn without_wall_times(mut log: RunLog) -> RunLog {
 
 #[test]
 fn thread_count_does_not_change_any_digest_or_byte() {
-    for scene in ["canonical_refined.toml", "default.toml"] {
-        let scene = Scene::load(&pipelines().join(scene)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    // A fine mesh (14 368 triangles: above the size where the kernel runs in parallel) with a
+    // short expression, and the default face up to its muscles.
+    let quick = quick_scene(dir.path(), "canonical_refined.toml", &["quick_brows"], "");
+    for scene in [
+        Scene::load(&quick).unwrap(),
+        scene_without_expressions("default.toml"),
+    ] {
         let reference = without_wall_times(run_with_threads(&scene, 1));
         for threads in [2, 8] {
             let other = without_wall_times(run_with_threads(&scene, threads));
@@ -39,12 +45,12 @@ fn thread_count_does_not_change_any_digest_or_byte() {
     }
 }
 
-/// The binary, by hand's equivalent: two runs of the default scene, and 1 against 2 threads,
+/// The binary, by hand's equivalent: two runs of the canonical scene, and 1 against 2 threads,
 /// report identical stage output hashes through `inspect --json`.
 #[test]
 fn cli_runs_agree_across_repeats_and_thread_counts() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = pipelines().join("default.toml");
+    let scene = pipelines().join("canonical.toml");
     let mut outputs = Vec::new();
     for (name, threads) in [("a", "1"), ("b", "2"), ("c", "2")] {
         let out = dir.path().join(format!("{name}.mcap"));

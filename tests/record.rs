@@ -11,14 +11,14 @@ use skinage::record::{self, read_run, verify_run, CanonicalEncode, Sha256Digest,
 use skinage::scene::Scene;
 
 fn canonical_scene() -> Scene {
-    Scene::load(&pipelines().join("canonical.toml")).unwrap()
+    scene_without_expressions("canonical.toml")
 }
 
 #[test]
 fn the_mcap_crate_reads_every_record_back_with_crcs_checked() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    let scene = Scene::load(&pipelines().join("default.toml")).unwrap();
+    let scene = scene_without_expressions("default.toml");
     let log = pipeline::run(&scene).unwrap();
     record::write_run(&path, &log).unwrap();
     let bytes = std::fs::read(&path).unwrap();
@@ -118,10 +118,7 @@ fn verify_recomputes_hashes_and_names_the_stage() {
     assert!(
         matches!(
             findings.as_slice(),
-            [VerifyFinding::OutputMismatch {
-                stage: StageId::Face,
-                ..
-            }]
+            [VerifyFinding::OutputMismatch { stage, .. }] if stage == "face"
         ),
         "{findings:?}"
     );
@@ -133,10 +130,7 @@ fn verify_recomputes_hashes_and_names_the_stage() {
     assert!(
         matches!(
             findings.as_slice(),
-            [VerifyFinding::KeyMismatch {
-                stage: StageId::Face,
-                ..
-            }]
+            [VerifyFinding::KeyMismatch { stage, .. }] if stage == "face"
         ),
         "{findings:?}"
     );
@@ -148,10 +142,7 @@ fn verify_recomputes_hashes_and_names_the_stage() {
     assert!(
         matches!(
             findings.as_slice(),
-            [VerifyFinding::InputMismatch {
-                stage: StageId::Face,
-                ..
-            }]
+            [VerifyFinding::InputMismatch { stage, .. }] if stage == "face"
         ),
         "{findings:?}"
     );

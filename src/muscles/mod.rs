@@ -64,6 +64,21 @@ impl Default for TissueLayers {
 }
 
 impl TissueLayers {
+    /// The layer thicknesses of a material table.
+    pub fn from_materials(table: &crate::skin::MaterialTable) -> TissueLayers {
+        TissueLayers {
+            thickness_m: Region::ALL
+                .iter()
+                .map(|&r| {
+                    (
+                        table.get(r).dermis_thickness_m,
+                        table.get(r).hypodermis_thickness_m,
+                    )
+                })
+                .collect(),
+        }
+    }
+
     pub fn dermis_m(&self, region: Region) -> f64 {
         self.thickness_m[region.index() as usize].0
     }

@@ -6,12 +6,13 @@
 //! output.
 
 mod anatomy;
+mod expressions;
 mod face;
 mod stage;
 
 pub use anatomy::{grid_segments, patch_iso_segments};
 pub use face::{face_parameters_bytes, FaceStageOutput};
-pub use stage::{stage_key, StageId, StageInput, StageRecord};
+pub use stage::{parse_stage_name, stage_key, stage_name, StageId, StageInput, StageRecord};
 
 use crate::anatomy::{AnatomyError, AnatomyOutput};
 use crate::mesh::{FaceMesh, MeshError};
@@ -32,6 +33,8 @@ pub enum PipelineError {
     Anatomy(#[from] AnatomyError),
     #[error(transparent)]
     Muscles(#[from] MuscleError),
+    #[error(transparent)]
+    Skin(#[from] crate::skin::SkinError),
     #[error("{path}: cannot read input file: {source}")]
     Input {
         path: std::path::PathBuf,
@@ -51,11 +54,17 @@ pub struct StageResult<T> {
 pub fn record_stage<T: CanonicalEncode, E>(
     log: &mut RunLog,
     stage: StageId,
+    instance: Option<&str>,
     parameters: Vec<u8>,
     inputs: Vec<StageInput>,
     stage_fn: impl FnOnce() -> Result<StageResult<T>, E>,
 ) -> Result<T, E> {
-    let key = stage_key(stage.as_str(), stage.version(), &parameters, &inputs);
+    let key = stage_key(
+        &stage_name(stage, instance),
+        stage.version(),
+        &parameters,
+        &inputs,
+    );
     let started = Instant::now();
     let result = stage_fn()?;
     let canonical_output = result.output.canonical_bytes();
@@ -63,6 +72,7 @@ pub fn record_stage<T: CanonicalEncode, E>(
     log.stages.push(StageLog {
         record: StageRecord {
             stage,
+            instance: instance.map(str::to_owned),
             version: stage.version(),
             parameters,
             inputs,
@@ -120,10 +130,12 @@ fn input_attachments(scene: &Scene) -> Result<Vec<InputAttachment>, PipelineErro
             bytes: read_input(&scene.face.mesh_path)?,
         },
     ];
+    let library = scene.expressions.as_ref().map(|p| p.library_path.clone());
     let optional = [
         ("face.texture", &scene.face.texture_path),
         ("face.landmarks", &scene.face.landmarks_path),
         ("anatomy.atlas", &scene.atlas_path),
+        ("expressions.library", &library),
     ];
     for (name, path) in optional {
         if let Some(path) = path {
@@ -198,6 +210,7 @@ pub struct RunProducts {
     pub face: FaceMesh,
     pub anatomy: Option<AnatomyOutput>,
     pub muscles: Option<MusclesOutput>,
+    pub expressions: Vec<crate::skin::ExpressionOutput>,
 }
 
 /// Runs every stage built so far on `scene` and returns the run as plain data.
@@ -216,6 +229,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
     let face = record_stage(
         &mut log,
         StageId::Face,
+        None,
         face_parameters_bytes(&scene.face),
         face_inputs,
         || face::run_face_stage(&scene.face),
@@ -227,6 +241,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             face: face.mesh,
             anatomy: None,
             muscles: None,
+            expressions: Vec::new(),
         });
     };
     let anatomy_inputs = vec![
@@ -237,6 +252,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
     let anatomy = record_stage(
         &mut log,
         StageId::Anatomy,
+        None,
         Vec::new(),
         anatomy_inputs,
         || {
@@ -248,7 +264,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             )
         },
     )?;
-    let layers = TissueLayers::default();
+    let layers = TissueLayers::from_materials(&scene.materials);
     let muscles_inputs = vec![
         stage_input(&log, StageId::Face),
         stage_input(&log, StageId::Anatomy),
@@ -256,14 +272,59 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
     let muscles = record_stage(
         &mut log,
         StageId::Muscles,
+        None,
         layers.canonical_bytes(),
         muscles_inputs,
         || anatomy::run_muscles_stage(&anatomy, &face.mesh, &layers),
     )?;
+    let mut expression_outputs = Vec::new();
+    if let Some(plan) = &scene.expressions {
+        for expression in &plan.expressions {
+            let peaks = expression.peak_contractions(&muscles.muscles);
+            let active = crate::skin::active_vertices(
+                &face.mesh.vertex_positions_m,
+                &muscles.ties,
+                &peaks,
+                plan.settings.active_margin_m,
+            );
+            let model = crate::skin::SkinModel::new(
+                &face.mesh,
+                &anatomy.vertex_regions,
+                &muscles,
+                &scene.materials,
+                crate::skin::ModelOptions {
+                    strain_model: plan.settings.strain_model,
+                    mass_model: plan.settings.mass_model,
+                    min_step_s: plan.settings.min_step_s,
+                },
+                Some(&active),
+            );
+            let inputs = vec![
+                stage_input(&log, StageId::Face),
+                stage_input(&log, StageId::Anatomy),
+                stage_input(&log, StageId::Muscles),
+                file_input(&log, "expressions.library"),
+            ];
+            let output = record_stage(
+                &mut log,
+                StageId::Expressions,
+                Some(&expression.name),
+                expressions::expression_parameters_bytes(expression, plan, &scene.materials),
+                inputs,
+                || {
+                    expressions::run_expression_stage(
+                        &model, &face.mesh, &muscles, expression, plan,
+                    )
+                },
+            )?;
+            expression_outputs.push(output);
+        }
+    }
     Ok(RunProducts {
         log,
         face: face.mesh,
         anatomy: Some(anatomy),
         muscles: Some(muscles),
+        expressions: expression_outputs,
     })
 }

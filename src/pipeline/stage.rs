@@ -12,16 +12,24 @@ pub enum StageId {
     Anatomy,
     /// Build the muscle patches, connective ties and principal directions.
     Muscles,
+    /// Simulate one expression (one record per expression, its name the instance).
+    Expressions,
 }
 
 impl StageId {
-    pub const ALL: [StageId; 3] = [StageId::Face, StageId::Anatomy, StageId::Muscles];
+    pub const ALL: [StageId; 4] = [
+        StageId::Face,
+        StageId::Anatomy,
+        StageId::Muscles,
+        StageId::Expressions,
+    ];
 
     pub fn as_str(self) -> &'static str {
         match self {
             StageId::Face => "face",
             StageId::Anatomy => "anatomy",
             StageId::Muscles => "muscles",
+            StageId::Expressions => "expressions",
         }
     }
 
@@ -31,16 +39,31 @@ impl StageId {
             StageId::Face => 1,
             StageId::Anatomy => 1,
             StageId::Muscles => 1,
+            StageId::Expressions => 1,
         }
     }
 
     pub fn from_name(name: &str) -> Option<StageId> {
         StageId::ALL.into_iter().find(|s| s.as_str() == name)
     }
+}
 
-    /// The topic carrying the stage's canonical output bytes.
-    pub fn canonical_topic(self) -> String {
-        format!("/{}/canonical", self.as_str())
+/// A stage record's name: the stage, and for per-item stages the item (`expressions.smile`).
+pub fn stage_name(stage: StageId, instance: Option<&str>) -> String {
+    match instance {
+        Some(i) => format!("{}.{i}", stage.as_str()),
+        None => stage.as_str().to_owned(),
+    }
+}
+
+/// Splits a record name into its stage and instance.
+pub fn parse_stage_name(name: &str) -> Option<(StageId, Option<String>)> {
+    match name.split_once('.') {
+        Some((stage, instance)) if !instance.is_empty() => {
+            StageId::from_name(stage).map(|s| (s, Some(instance.to_owned())))
+        }
+        Some(_) => None,
+        None => StageId::from_name(name).map(|s| (s, None)),
     }
 }
 
@@ -56,6 +79,8 @@ pub struct StageInput {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StageRecord {
     pub stage: StageId,
+    /// The item of a per-item stage (an expression's name), else `None`.
+    pub instance: Option<String>,
     pub version: u32,
     /// Canonical bytes of the stage's parameters (its own format tag first).
     pub parameters: Vec<u8>,
@@ -91,5 +116,18 @@ pub fn stage_key(
 impl StageRecord {
     pub fn parameters_sha256(&self) -> Sha256Digest {
         Sha256Digest::of(&self.parameters)
+    }
+
+    /// `face`, `muscles`, `expressions.smile`, …
+    pub fn name(&self) -> String {
+        stage_name(self.stage, self.instance.as_deref())
+    }
+
+    /// The topic carrying the canonical output bytes: `/<stage>[/<instance>]/canonical`.
+    pub fn canonical_topic(&self) -> String {
+        match &self.instance {
+            Some(i) => format!("/{}/{i}/canonical", self.stage.as_str()),
+            None => format!("/{}/canonical", self.stage.as_str()),
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! Writing and reading run files with the `mcap` crate (its only call site).
 
 use super::{RunLog, Sha256Digest};
-use crate::pipeline::{StageId, StageInput, StageRecord};
+use crate::pipeline::{parse_stage_name, StageId, StageInput, StageRecord};
 use mcap::records::{MessageHeader, Metadata, Record};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::{Attachment, Compression, WriteOptions};
@@ -94,7 +94,7 @@ fn stage_metadata(record: &StageRecord, topic: &str) -> BTreeMap<String, String>
         .map(|i| serde_json::json!({"label": i.label, "sha256": i.sha256.to_hex()}))
         .collect();
     BTreeMap::from([
-        ("stage".into(), record.stage.as_str().into()),
+        ("stage".into(), record.name()),
         ("version".into(), record.version.to_string()),
         ("key".into(), record.key.to_hex()),
         ("output".into(), record.output.to_hex()),
@@ -164,10 +164,10 @@ pub fn encode_run(log: &RunLog) -> Result<Vec<u8>, RecordError> {
 
     let mut schema_ids: BTreeMap<&'static str, u16> = BTreeMap::new();
     for stage in &log.stages {
-        let topic = stage.record.stage.canonical_topic();
+        let topic = stage.record.canonical_topic();
         writer
             .write_metadata(&Metadata {
-                name: format!("{STAGE_METADATA_PREFIX}{}", stage.record.stage.as_str()),
+                name: format!("{STAGE_METADATA_PREFIX}{}", stage.record.name()),
                 metadata: stage_metadata(&stage.record, &topic),
             })
             .map_err(encode_error)?;
@@ -260,6 +260,10 @@ pub struct RecordedRun {
 impl RecordedRun {
     pub fn stage(&self, stage: StageId) -> Option<&StageRecord> {
         self.stages.iter().find(|s| s.stage == stage)
+    }
+
+    pub fn stage_named(&self, name: &str) -> Option<&StageRecord> {
+        self.stages.iter().find(|s| s.name() == name)
     }
 
     pub fn messages_on<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a RecordedMessage> {
@@ -462,8 +466,8 @@ fn parse_stage_metadata(
         Sha256Digest::from_hex(text)
             .ok_or_else(|| bad(format!("`{key}` is not a SHA-256 hex digest")))
     };
-    let stage = StageId::from_name(stage_name)
-        .ok_or_else(|| bad(format!("unknown stage `{stage_name}`")))?;
+    let (stage, instance) =
+        parse_stage_name(stage_name).ok_or_else(|| bad(format!("unknown stage `{stage_name}`")))?;
     let version = field("version")?
         .parse::<u32>()
         .map_err(|_| bad("`version` is not an integer".into()))?;
@@ -503,6 +507,7 @@ fn parse_stage_metadata(
         .map_err(|_| bad("`wall_s` is not a number".into()))?;
     Ok(StageRecord {
         stage,
+        instance,
         version,
         parameters,
         inputs,

@@ -73,4 +73,9 @@ impl RunLog {
     pub fn stage(&self, stage: StageId) -> Option<&StageLog> {
         self.stages.iter().find(|s| s.record.stage == stage)
     }
+
+    /// The record named `name` (`face`, `expressions.smile`).
+    pub fn stage_named(&self, name: &str) -> Option<&StageLog> {
+        self.stages.iter().find(|s| s.record.name() == name)
+    }
 }

@@ -1,7 +1,7 @@
 //! `inspect --verify`: recompute every hash a run file states from the bytes it holds.
 
 use super::{RecordedRun, Sha256Digest};
-use crate::pipeline::{stage_key, StageId};
+use crate::pipeline::stage_key;
 use std::fmt;
 
 /// One way a run file disagrees with itself.
@@ -9,21 +9,21 @@ use std::fmt;
 pub enum VerifyFinding {
     /// The recorded output bytes do not hash to the recorded output digest.
     OutputMismatch {
-        stage: StageId,
+        stage: String,
         recorded: Sha256Digest,
         recomputed: Sha256Digest,
     },
     /// The key does not follow from the recorded name, version, parameters and inputs.
     KeyMismatch {
-        stage: StageId,
+        stage: String,
         recorded: Sha256Digest,
         recomputed: Sha256Digest,
     },
     /// The output topic is missing or holds other than one message.
-    OutputMissing { stage: StageId, topic: String },
+    OutputMissing { stage: String, topic: String },
     /// An input's recorded digest differs from the attachment or upstream output it names.
     InputMismatch {
-        stage: StageId,
+        stage: String,
         label: String,
         recorded: Sha256Digest,
         actual: Option<Sha256Digest>,
@@ -31,12 +31,13 @@ pub enum VerifyFinding {
 }
 
 impl VerifyFinding {
-    pub fn stage(&self) -> StageId {
+    /// The record name of the stage that disagrees (`face`, `expressions.smile`).
+    pub fn stage(&self) -> &str {
         match self {
             VerifyFinding::OutputMismatch { stage, .. }
             | VerifyFinding::KeyMismatch { stage, .. }
             | VerifyFinding::OutputMissing { stage, .. }
-            | VerifyFinding::InputMismatch { stage, .. } => *stage,
+            | VerifyFinding::InputMismatch { stage, .. } => stage,
         }
     }
 }
@@ -51,7 +52,7 @@ impl fmt::Display for VerifyFinding {
             } => write!(
                 f,
                 "stage `{}`: output bytes hash to {} but the record says {}",
-                stage.as_str(),
+                stage,
                 recomputed.short(),
                 recorded.short()
             ),
@@ -62,14 +63,14 @@ impl fmt::Display for VerifyFinding {
             } => write!(
                 f,
                 "stage `{}`: key recomputes to {} but the record says {}",
-                stage.as_str(),
+                stage,
                 recomputed.short(),
                 recorded.short()
             ),
             VerifyFinding::OutputMissing { stage, topic } => write!(
                 f,
                 "stage `{}`: topic {topic} does not hold exactly one output message",
-                stage.as_str()
+                stage
             ),
             VerifyFinding::InputMismatch {
                 stage,
@@ -80,15 +81,11 @@ impl fmt::Display for VerifyFinding {
                 Some(actual) => write!(
                     f,
                     "stage `{}`: input {label} is recorded as {} but the run holds {}",
-                    stage.as_str(),
+                    stage,
                     recorded.short(),
                     actual.short()
                 ),
-                None => write!(
-                    f,
-                    "stage `{}`: input {label} is not in the run",
-                    stage.as_str()
-                ),
+                None => write!(f, "stage `{}`: input {label} is not in the run", stage),
             },
         }
     }
@@ -98,31 +95,29 @@ impl fmt::Display for VerifyFinding {
 pub fn verify_run(run: &RecordedRun) -> Vec<VerifyFinding> {
     let mut findings = Vec::new();
     for record in &run.stages {
-        let stage = record.stage;
-        let topic = stage.canonical_topic();
+        let stage = record.name();
+        let topic = record.canonical_topic();
         let outputs: Vec<_> = run.messages_on(&topic).collect();
         match outputs.as_slice() {
             [message] => {
                 let recomputed = Sha256Digest::of(&message.data);
                 if recomputed != record.output {
                     findings.push(VerifyFinding::OutputMismatch {
-                        stage,
+                        stage: stage.clone(),
                         recorded: record.output,
                         recomputed,
                     });
                 }
             }
-            _ => findings.push(VerifyFinding::OutputMissing { stage, topic }),
+            _ => findings.push(VerifyFinding::OutputMissing {
+                stage: stage.clone(),
+                topic,
+            }),
         }
-        let key = stage_key(
-            stage.as_str(),
-            record.version,
-            &record.parameters,
-            &record.inputs,
-        );
+        let key = stage_key(&stage, record.version, &record.parameters, &record.inputs);
         if key != record.key {
             findings.push(VerifyFinding::KeyMismatch {
-                stage,
+                stage: stage.clone(),
                 recorded: record.key,
                 recomputed: key,
             });
@@ -131,15 +126,13 @@ pub fn verify_run(run: &RecordedRun) -> Vec<VerifyFinding> {
             let actual = if let Some(name) = input.label.strip_prefix("file:") {
                 run.attachment(name).map(|a| Sha256Digest::of(&a.data))
             } else if let Some(name) = input.label.strip_prefix("stage:") {
-                StageId::from_name(name)
-                    .and_then(|s| run.stage(s))
-                    .map(|s| s.output)
+                run.stage_named(name).map(|s| s.output)
             } else {
                 None
             };
             if actual != Some(input.sha256) {
                 findings.push(VerifyFinding::InputMismatch {
-                    stage,
+                    stage: stage.clone(),
                     label: input.label.clone(),
                     recorded: input.sha256,
                     actual,

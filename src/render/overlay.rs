@@ -130,3 +130,46 @@ fn muscle_bounds(muscles: &MusclesOutput) -> Option<(Point3<f64>, Point3<f64>)> 
     let grow = (hi - lo) * 0.35;
     Some((lo - grow, hi + grow))
 }
+
+/// A per-triangle scalar field on a (deformed) face, colour-mapped (viridis from `range.0` to
+/// `range.1`) over Lambert shading, from the front and three-quarter; `frame_from` frames the
+/// camera (the muscles' extent).
+pub fn render_scalar_field(
+    mesh: &FaceMesh,
+    positions_m: &[Point3<f64>],
+    per_triangle: &[f64],
+    range: (f64, f64),
+    frame_from: &MusclesOutput,
+    panel_width: usize,
+    panel_height: usize,
+) -> RgbImage {
+    let corners: Vec<[Point3<f64>; 3]> = mesh
+        .triangle_vertices
+        .iter()
+        .map(|t| t.map(|v| positions_m[v.index()]))
+        .collect();
+    let (lo, hi) = muscle_bounds(frame_from).unwrap_or_else(|| mesh.bounds_m());
+    let views = [OverlayView { yaw_deg: 0.0 }, OverlayView { yaw_deg: 35.0 }];
+    let mut out = RgbImage::new((panel_width * views.len()) as u32, panel_height as u32);
+    for (k, view) in views.iter().enumerate() {
+        let camera = Camera::framing(lo, hi, view.yaw_deg, panel_width, panel_height, 0.92)
+            .scaled(SUPERSAMPLE);
+        let light = camera.toward_viewer();
+        let mut canvas = Canvas::new(
+            panel_width * SUPERSAMPLE,
+            panel_height * SUPERSAMPLE,
+            [0.02, 0.02, 0.03],
+        );
+        canvas.draw_triangles(&camera, &corners, |f| {
+            let [a, b, c] = corners[f.triangle];
+            let n = (b - a).cross(&(c - a)).try_normalize(0.0).unwrap_or(light);
+            let lambert = (0.3 + 0.7 * n.dot(&light).abs()) as f32;
+            let t = (per_triangle[f.triangle] - range.0) / (range.1 - range.0);
+            let colour = crate::record::foxglove::viridis(t);
+            [colour.r * lambert, colour.g * lambert, colour.b * lambert]
+        });
+        let panel = canvas.downsample(SUPERSAMPLE);
+        image::imageops::replace(&mut out, &panel, (k * panel_width) as i64, 0);
+    }
+    out
+}

@@ -19,9 +19,29 @@
 //!
 //! [anatomy]                 # optional: without it the run stops after the face stage
 //! atlas = "anatomy/atlas.toml"
+//!
+//! [expressions]             # optional (needs [anatomy]): without it the run stops after muscles
+//! library = "expressions.toml"
+//! run = ["raise_brows", "frown", "smile", "squint"]
+//! frame_rate_hz = 10        # recorded frames per simulated second
+//! settle_s = 0.2            # simulated after each release
+//! strain_model = "paper"    # "paper" (principal where a muscle guides, rosette elsewhere) | "small"
+//! mass_model = "paper"      # "paper" (§3.2's L_j and area accelerations) | "lumped"
+//! integrator = "explicit"   # "explicit" (at the stability limit) | "implicit" (needs lumped)
+//! implicit_step_ms = 2      # the implicit integrator's step
+//! min_step_us = 0           # explicit: selective mass scaling floor (0 = off; reported)
+//! active_margin_mm = 25     # skin farther than this from the driven skin is held at rest
+//!
+//! [materials.forehead]      # optional overrides per region (see skin::material for the defaults)
+//! e1_mpa = 0.1
 //! ```
 
+use crate::anatomy::{Atlas, Region};
 use crate::mesh::{LengthUnit, LoadOptions};
+use crate::skin::{
+    Expression, Integrator, MassModel, MaterialOverride, MaterialTable, SimulationSettings,
+    StrainModel,
+};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -34,6 +54,54 @@ struct RawScene {
     scene: RawSceneHeader,
     face: RawFace,
     anatomy: Option<RawAnatomy>,
+    expressions: Option<RawExpressions>,
+    #[serde(default)]
+    materials: std::collections::BTreeMap<Region, MaterialOverride>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawExpressions {
+    library: PathBuf,
+    run: Vec<String>,
+    frame_rate_hz: Option<f64>,
+    settle_s: Option<f64>,
+    strain_model: Option<RawStrainModel>,
+    mass_model: Option<RawMassModel>,
+    max_steps: Option<u64>,
+    integrator: Option<RawIntegrator>,
+    implicit_step_ms: Option<f64>,
+    min_step_us: Option<f64>,
+    active_margin_mm: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum RawIntegrator {
+    Explicit,
+    Implicit,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum RawStrainModel {
+    Paper,
+    Small,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum RawMassModel {
+    Paper,
+    Lumped,
+}
+
+/// The expressions a scene simulates, already checked against the library and the atlas.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpressionPlan {
+    pub library_path: PathBuf,
+    pub expressions: Vec<Expression>,
+    pub settings: SimulationSettings,
 }
 
 #[derive(Debug, Deserialize)]
@@ -86,6 +154,10 @@ pub struct Scene {
     pub face: FaceSpec,
     /// The anatomy atlas; without one the run stops after the face stage.
     pub atlas_path: Option<PathBuf>,
+    /// The skin materials: defaults with the scene's `[materials.<region>]` overrides.
+    pub materials: MaterialTable,
+    /// The expressions to simulate (needs the atlas); without them the run stops after `muscles`.
+    pub expressions: Option<ExpressionPlan>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -212,6 +284,28 @@ impl Scene {
             .as_ref()
             .map(|a| resolve("anatomy.atlas", &a.atlas))
             .transpose()?;
+        let materials = MaterialTable::with_overrides(&raw.materials).map_err(|message| {
+            SceneError::Syntax {
+                path: path.to_owned(),
+                message,
+            }
+        })?;
+        let expressions = match (&raw.expressions, &atlas_path) {
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(SceneError::Missing {
+                    path: path.to_owned(),
+                    key: "anatomy.atlas",
+                    reason: "expressions contract muscles, which the atlas defines",
+                })
+            }
+            (Some(e), Some(atlas)) => Some(expression_plan(
+                path,
+                &resolve("expressions.library", &e.library)?,
+                e,
+                atlas,
+            )?),
+        };
         if atlas_path.is_some() && face.landmarks_path.is_none() {
             return Err(SceneError::Missing {
                 path: path.to_owned(),
@@ -227,6 +321,8 @@ impl Scene {
             source_path: path.to_owned(),
             face,
             atlas_path,
+            materials,
+            expressions,
         })
     }
 
@@ -284,4 +380,124 @@ impl Scene {
         self.face.texture_path = None;
         Ok(self)
     }
+}
+
+fn expression_plan(
+    path: &Path,
+    library: &Path,
+    raw: &RawExpressions,
+    atlas: &Path,
+) -> Result<ExpressionPlan, SceneError> {
+    let syntax = |message: String| SceneError::Syntax {
+        path: path.to_owned(),
+        message,
+    };
+    let atlas = Atlas::load(atlas).map_err(|e| syntax(e.to_string()))?;
+    let names: Vec<String> = atlas.muscles.iter().map(|m| m.name.clone()).collect();
+    let all = crate::skin::load_library(library, &names).map_err(|e| syntax(e.to_string()))?;
+    let mut expressions = Vec::new();
+    for name in &raw.run {
+        let e = all
+            .iter()
+            .find(|e| &e.name == name)
+            .ok_or_else(|| SceneError::OutOfRange {
+                path: path.to_owned(),
+                key: "expressions.run",
+                value: format!("{name:?}"),
+                expected: "names of expressions in the library",
+            })?;
+        if !valid_name(&e.name) {
+            return Err(syntax(format!(
+                "expression name {:?} must be a-z, 0-9, '-' and '_'",
+                e.name
+            )));
+        }
+        expressions.push(e.clone());
+    }
+    let frame_rate_hz = raw.frame_rate_hz.unwrap_or(10.0);
+    if !(frame_rate_hz.is_finite() && (0.5..=1000.0).contains(&frame_rate_hz)) {
+        return Err(SceneError::OutOfRange {
+            path: path.to_owned(),
+            key: "expressions.frame_rate_hz",
+            value: frame_rate_hz.to_string(),
+            expected: "a rate from 0.5 to 1000 frames per second",
+        });
+    }
+    let settle_s = raw.settle_s.unwrap_or(0.2);
+    if !(settle_s.is_finite() && (0.0..=60.0).contains(&settle_s)) {
+        return Err(SceneError::OutOfRange {
+            path: path.to_owned(),
+            key: "expressions.settle_s",
+            value: settle_s.to_string(),
+            expected: "0 to 60 seconds",
+        });
+    }
+    let settings = SimulationSettings {
+        frame_rate_hz,
+        settle_s,
+        strain_model: match raw.strain_model.unwrap_or(RawStrainModel::Paper) {
+            RawStrainModel::Paper => StrainModel::Paper,
+            RawStrainModel::Small => StrainModel::SmallStrain,
+        },
+        mass_model: match raw.mass_model.unwrap_or(RawMassModel::Paper) {
+            RawMassModel::Paper => MassModel::Paper,
+            RawMassModel::Lumped => MassModel::Lumped,
+        },
+        max_steps: raw.max_steps.unwrap_or(5_000_000),
+        active_margin_m: {
+            let mm = raw.active_margin_mm.unwrap_or(25.0);
+            if !(mm.is_finite() && mm > 0.0) {
+                return Err(SceneError::OutOfRange {
+                    path: path.to_owned(),
+                    key: "expressions.active_margin_mm",
+                    value: mm.to_string(),
+                    expected: "a distance above 0 (use a large one to simulate the whole face)",
+                });
+            }
+            mm * 1e-3
+        },
+        min_step_s: {
+            let us = raw.min_step_us.unwrap_or(0.0);
+            if !(us.is_finite() && (0.0..=1000.0).contains(&us)) {
+                return Err(SceneError::OutOfRange {
+                    path: path.to_owned(),
+                    key: "expressions.min_step_us",
+                    value: us.to_string(),
+                    expected: "0 (no mass scaling) to 1000 µs",
+                });
+            }
+            us * 1e-6
+        },
+        integrator: match raw.integrator.unwrap_or(RawIntegrator::Explicit) {
+            RawIntegrator::Explicit => Integrator::Explicit,
+            RawIntegrator::Implicit => {
+                let step_ms = raw.implicit_step_ms.unwrap_or(2.0);
+                if !(step_ms.is_finite() && step_ms > 0.0 && step_ms <= 100.0) {
+                    return Err(SceneError::OutOfRange {
+                        path: path.to_owned(),
+                        key: "expressions.implicit_step_ms",
+                        value: step_ms.to_string(),
+                        expected: "a step above 0 and at most 100 ms",
+                    });
+                }
+                Integrator::Implicit {
+                    step_s: step_ms * 1e-3,
+                }
+            }
+        },
+    };
+    if matches!(settings.integrator, Integrator::Implicit { .. })
+        && settings.mass_model != MassModel::Lumped
+    {
+        return Err(SceneError::Missing {
+            path: path.to_owned(),
+            key: "expressions.mass_model",
+            reason: "the implicit integrator needs mass_model = \"lumped\" (the paper's two masses have no single mass matrix)",
+        });
+    }
+    Ok(ExpressionPlan {
+        library_path: library.to_owned(),
+        expressions,
+        settings,
+    })
 }

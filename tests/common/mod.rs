@@ -94,3 +94,69 @@ pub fn deformed_canonical_obj(strength: f64, phase: f64) -> String {
     }
     out
 }
+
+/// A short expression library (60 ms timelines) for tests that need the expressions stage to
+/// run on fine meshes in a second or two.
+pub const QUICK_EXPRESSIONS: &str = r#"
+[[expression]]
+name = "quick_brows"
+onset_s = 0.02
+hold_s = 0.02
+release_s = 0.02
+contractions = { frontalis = 0.2 }
+
+[[expression]]
+name = "quick_smile"
+onset_s = 0.02
+hold_s = 0.02
+release_s = 0.02
+contractions = { zygomaticus_major = 0.14, orbicularis_oculi = 0.08 }
+"#;
+
+/// A copy of shipped scene `base` (paths made absolute) whose expressions are `run` from
+/// [`QUICK_EXPRESSIONS`], written into `folder`.
+pub fn quick_scene(folder: &Path, base: &str, run: &[&str], extra: &str) -> PathBuf {
+    let library = folder.join("quick_expressions.toml");
+    std::fs::write(&library, QUICK_EXPRESSIONS).unwrap();
+    let text = std::fs::read_to_string(pipelines().join(base)).unwrap();
+    let mut out = String::new();
+    for line in text.lines() {
+        if line.starts_with("[expressions]") {
+            break;
+        }
+        let absolute = |key: &str, line: &str| -> Option<String> {
+            let rest = line
+                .strip_prefix(key)?
+                .trim_start()
+                .strip_prefix('=')?
+                .trim();
+            let relative = rest.trim_matches('"');
+            Some(format!(
+                "{key} = {:?}",
+                pipelines().join(relative).display().to_string()
+            ))
+        };
+        let rewritten = ["mesh", "texture", "landmarks", "atlas"]
+            .iter()
+            .find_map(|key| absolute(key, line))
+            .unwrap_or_else(|| line.to_owned());
+        out += &rewritten;
+        out.push('\n');
+    }
+    let names: Vec<String> = run.iter().map(|n| format!("{n:?}")).collect();
+    out += &format!(
+        "\n[expressions]\nlibrary = {:?}\nrun = [{}]\nframe_rate_hz = 50\nsettle_s = 0.0\n{extra}\n",
+        library.display().to_string(),
+        names.join(", ")
+    );
+    let path = folder.join(format!("quick-{}", base));
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+/// A shipped scene without its expressions (for tests of the stages before them).
+pub fn scene_without_expressions(name: &str) -> skinage::scene::Scene {
+    let mut scene = skinage::scene::Scene::load(&pipelines().join(name)).unwrap();
+    scene.expressions = None;
+    scene
+}

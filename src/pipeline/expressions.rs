@@ -1,0 +1,190 @@
+//! Recording of stage `expressions`: one record per expression, its frames as views.
+
+use super::StageResult;
+use crate::mesh::FaceMesh;
+use crate::record::foxglove::{self, ColoredMesh};
+use crate::record::{CanonicalWriter, ViewMessage};
+use crate::scene::ExpressionPlan;
+use crate::skin::{self, Expression, ExpressionOutput, MaterialTable, SkinError, SkinModel};
+use nalgebra::Point3;
+use std::collections::BTreeMap;
+
+/// Bulge heights shown at full colour in the views, m.
+const BULGE_COLOUR_FULL_M: f64 = 0.5e-3;
+/// Strains shown at the ends of the colour ramp (±).
+const STRAIN_COLOUR_FULL: f64 = 0.2;
+
+pub fn expression_parameters_bytes(
+    expression: &Expression,
+    plan: &ExpressionPlan,
+    materials: &MaterialTable,
+) -> Vec<u8> {
+    let mut w = CanonicalWriter::new("skinage.expression_parameters.v1");
+    w.str(&expression.name)
+        .f64(expression.onset_s)
+        .f64(expression.hold_s)
+        .f64(expression.release_s);
+    w.len(expression.contractions.len());
+    for (muscle, c) in &expression.contractions {
+        w.str(muscle).f64(*c);
+    }
+    plan.settings.encode_into(&mut w);
+    materials.encode_into(&mut w);
+    w.finish()
+}
+
+/// Per-vertex values from per-triangle ones: the mean over the triangles around each vertex.
+fn vertex_average(mesh: &FaceMesh, per_triangle: &[f64]) -> Vec<f64> {
+    let mut sum = vec![0.0; mesh.vertex_count()];
+    let mut count = vec![0u32; mesh.vertex_count()];
+    for (tri, value) in mesh.triangle_vertices.iter().zip(per_triangle) {
+        for v in tri {
+            sum[v.index()] += value;
+            count[v.index()] += 1;
+        }
+    }
+    sum.iter()
+        .zip(&count)
+        .map(|(s, &n)| if n > 0 { s / n as f64 } else { 0.0 })
+        .collect()
+}
+
+fn frame_view(
+    mesh: &FaceMesh,
+    topic: String,
+    time_s: f64,
+    positions: &[Point3<f64>],
+    colors: Vec<foxglove::Color>,
+    what: &str,
+) -> ViewMessage {
+    let triangle_indices: Vec<[u32; 3]> = mesh
+        .triangle_vertices
+        .iter()
+        .map(|t| t.map(|v| v.0))
+        .collect();
+    let time_ns = (time_s * 1e9).round() as u64;
+    let metadata = [
+        ("colour", what.to_owned()),
+        ("units", "positions in metres".to_owned()),
+    ];
+    ViewMessage {
+        topic,
+        schema: foxglove::Schema::SceneUpdate,
+        log_time_ns: time_ns,
+        json: foxglove::colored_mesh_scene_update(&ColoredMesh {
+            entity_id: "face",
+            frame_id: "face",
+            time_ns,
+            vertex_positions_m: positions,
+            triangle_indices: &triangle_indices,
+            vertex_colors: &colors,
+            metadata: &metadata,
+        }),
+    }
+}
+
+pub(super) fn run_expression_stage(
+    model: &SkinModel,
+    mesh: &FaceMesh,
+    muscles: &crate::muscles::MusclesOutput,
+    expression: &Expression,
+    plan: &ExpressionPlan,
+) -> Result<StageResult<ExpressionOutput>, SkinError> {
+    let peaks = expression.peak_contractions(&muscles.muscles);
+    let output = skin::simulate_expression(
+        model,
+        expression,
+        &peaks,
+        mesh.triangle_count(),
+        &plan.settings,
+    )?;
+    let peak_bulge = output.peak_bulge_m();
+    let max_bulge = peak_bulge.iter().copied().fold(0.0, f64::max);
+    let max_displacement = output
+        .frames
+        .iter()
+        .flat_map(|f| {
+            f.positions_m
+                .iter()
+                .zip(&model.rest_positions_m)
+                .map(|(p, r)| (p - r).norm())
+        })
+        .fold(0.0, f64::max);
+    let counts = BTreeMap::from([
+        ("frames".to_owned(), output.frames.len() as u64),
+        ("steps".to_owned(), output.steps),
+        ("stiff_steps".to_owned(), output.stiff_steps),
+        (
+            "muscles_active".to_owned(),
+            peaks.iter().filter(|&&c| c > 0.0).count() as u64,
+        ),
+        ("max_bulge_um".to_owned(), (max_bulge * 1e6).round() as u64),
+        (
+            "max_displacement_um".to_owned(),
+            (max_displacement * 1e6).round() as u64,
+        ),
+        (
+            "step_min_ns".to_owned(),
+            (output.smallest_step_s * 1e9).round() as u64,
+        ),
+        (
+            "mass_scaled_vertices".to_owned(),
+            model.mass_scaled_vertices as u64,
+        ),
+        (
+            "vertices_active".to_owned(),
+            model.lumped_mass_kg.iter().filter(|&&m| m > 0.0).count() as u64,
+        ),
+        (
+            "triangles_simulated".to_owned(),
+            model.triangle_rest.len() as u64,
+        ),
+        (
+            "added_mass_ppm".to_owned(),
+            (model.added_mass_fraction * 1e6).round() as u64,
+        ),
+        (
+            "step_max_ns".to_owned(),
+            (output.largest_step_s * 1e9).round() as u64,
+        ),
+        (
+            "triangles_bulging".to_owned(),
+            peak_bulge.iter().filter(|&&d| d > 1e-6).count() as u64,
+        ),
+    ]);
+    let mut views = Vec::new();
+    for frame in &output.frames {
+        let positions: Vec<Point3<f64>> =
+            frame.positions_m.iter().map(|p| Point3::from(*p)).collect();
+        let bulge = vertex_average(mesh, &frame.bulge_m);
+        views.push(frame_view(
+            mesh,
+            format!("/expressions/{}/bulge", expression.name),
+            frame.time_s,
+            &positions,
+            bulge
+                .iter()
+                .map(|d| foxglove::viridis(d / BULGE_COLOUR_FULL_M))
+                .collect(),
+            "expressive bulge height, 0 to 0.5 mm (viridis)",
+        ));
+        let strain = vertex_average(mesh, &frame.strain_across);
+        views.push(frame_view(
+            mesh,
+            format!("/expressions/{}/strain", expression.name),
+            frame.time_s,
+            &positions,
+            strain
+                .iter()
+                .map(|e| foxglove::viridis(0.5 + 0.5 * e / STRAIN_COLOUR_FULL))
+                .collect(),
+            "strain across the wrinkle line, -0.2 to +0.2 (viridis)",
+        ));
+    }
+    Ok(StageResult {
+        output,
+        counts,
+        warnings: Vec::new(),
+        views,
+    })
+}

@@ -1,0 +1,313 @@
+//! The membrane kernel: one triangle's strain, stress and nodal forces (§3.1 of the paper).
+//!
+//! Rest data are prepared once ([`TriangleRest::new`]); [`respond`] then maps the three current
+//! corner positions to forces on them, writing nothing else. Two strain measures:
+//!
+//! - **Rosette** (§3.1.1, triangles no muscle guides). Each edge is a strain gauge. The gauges
+//!   read the Green strain of their edge, gₖ = (lₖ² − Lₖ²)/(2Lₖ²) — the paper's (lₖ − Lₖ)/Lₖ to
+//!   first order, and unlike it *exactly* tₖ·E·tₖ for any homogeneous deformation, so a uniform
+//!   stretch gives every triangle the same strain (the patch test). Solving the rosette
+//!   [cos²θₖ, sin²θₖ, sinθₖ cosθₖ]·(εx, εy, γxy) = gₖ for the strain tensor is algebraically the
+//!   same as E = ½(FᵀF − I) with F = [e₁ e₂]·D⁻¹ (D the rest edge matrix in the triangle's own
+//!   frame), which is what is computed (a test checks the two agree). The two-phase law acts on the
+//!   principal values of E.
+//! - **Principal** (§3.1.2, triangles with a muscle's principal direction Y). The wrinkle segment
+//!   P₁Q₁ runs through the rest centroid along X ⊥ Y; its ends are stored as ratios along the two
+//!   edges it cuts. On the current triangle the same ratios give P₁′Q₁′ and
+//!   λx = |P₁′Q₁′| / |P₁Q₁|; incompressibility at constant thickness gives λy = 1/λx, no shear;
+//!   εx = λx − 1, εy = λy − 1 (λ > 0: the measure never leaves its domain).
+//!
+//! **Stress and forces** (§3.1.3). The two-phase law [`Material::stress_pa`] along each principal
+//! axis, without Poisson coupling (in the principal measure incompressibility already enters
+//! through λy = 1/λx; coupling the axes would count it twice; the rosette uses the same per-axis
+//! law, so the two agree for small strains). A negative principal stress is multiplied by the
+//! compression factor κ (0 drops it). Forces are the exact gradient of the strain energy
+//! h·A₀·Σ w(εᵢ) (w′ = the law): for the rosette the constant-strain-triangle force
+//! f = −h·A₀·F·S·D⁻ᵀ (S the law's stress on the principal axes of E), which equals the paper's
+//! edge forces −h·lₑ·σ·nₑ, half to each end, for the Cauchy stress σ that S maps to; for the
+//! principal measure h·A₀·(w′(εx) − w′(εy)/λx²)·∂λx/∂x, a pair of opposite forces along the
+//! wrinkle segment shared between the ends of the edges it cuts. (A first version applied the
+//! principal stresses through the edge-force recipe on frames carried along with edge 0 (rosette)
+//! or with X′, Y′ (principal, σy inferred from λy = 1/λx rather than measured). Neither is the
+//! gradient of an energy, and both fed energy into the face until the explicit run diverged — the
+//! canonical face under a 10 % contraction step, at half the stable step; the gradient form keeps
+//! the same strains and stresses, conserves energy and settles.) The three forces sum to zero.
+//! Units: metres, pascals, newtons.
+
+use super::material::Material;
+use nalgebra::{Matrix2, Vector2, Vector3};
+
+/// How a triangle measures strain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StrainMode {
+    Rosette {
+        /// Inverse of the rest edge matrix D = [q₁ − q₀, q₂ − q₀] in the triangle's frame.
+        rest_inverse: Matrix2<f64>,
+    },
+    Principal {
+        /// Edge k runs from corner k to corner k + 1; each end is (edge, ratio along it).
+        ends: [(u8, f64); 2],
+        rest_segment_m: f64,
+    },
+}
+
+/// What one triangle needs at every step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriangleRest {
+    pub mode: StrainMode,
+    pub thickness_m: f64,
+    pub e1_pa: f64,
+    pub e2_pa: f64,
+    pub transition_strain: f64,
+    pub compression_factor: f64,
+    pub rest_area_m2: f64,
+    /// The smallest altitude at rest, m (the CFL length).
+    pub min_altitude_m: f64,
+}
+
+/// A triangle's response at the current positions.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TriangleResponse {
+    pub forces_n: [Vector3<f64>; 3],
+    /// Strain along the wrinkle line (principal measure: εx) or the larger principal Green
+    /// strain (rosette).
+    pub strain_along: f64,
+    /// Strain across the wrinkle line (principal: εy) or the smaller principal Green strain
+    /// (rosette); negative = compressed across the wrinkle line.
+    pub strain_across: f64,
+    /// The stretch ratio across the wrinkle line (1 + εy, or √(1 + 2E₂)): what the bulge uses.
+    pub stretch_across: f64,
+    /// Principal stresses after the compression factor, Pa (along, across).
+    pub stress_pa: [f64; 2],
+    /// The largest tangent modulus in effect, Pa (κ-scaled in compression): the CFL stiffness.
+    pub stiffness_pa: f64,
+    /// True when a principal strain is past the law's knee (the stiff phase).
+    pub past_knee: bool,
+    /// True when the current triangle has collapsed to (numerically) zero area.
+    pub collapsed: bool,
+}
+
+fn law(m: &TriangleRest, strain: f64) -> f64 {
+    let magnitude = strain.abs();
+    let s = if magnitude <= m.transition_strain {
+        m.e1_pa * magnitude
+    } else {
+        m.e1_pa * m.transition_strain + m.e2_pa * (magnitude - m.transition_strain)
+    };
+    if strain >= 0.0 {
+        s
+    } else {
+        -s * m.compression_factor
+    }
+}
+
+fn tangent(m: &TriangleRest, strain: f64) -> f64 {
+    let e = if strain.abs() <= m.transition_strain {
+        m.e1_pa
+    } else {
+        m.e2_pa
+    };
+    if strain >= 0.0 {
+        e
+    } else {
+        e * m.compression_factor
+    }
+}
+
+/// Eigen-decomposition of a symmetric 2×2 [[a, b], [b, c]]: (λ₁ ≥ λ₂, unit eigenvector of λ₁).
+pub fn symmetric_eigen(a: f64, b: f64, c: f64) -> (f64, f64, Vector2<f64>) {
+    let mean = 0.5 * (a + c);
+    let radius = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    let (l1, l2) = (mean + radius, mean - radius);
+    let v = if radius <= 1e-300 {
+        Vector2::new(1.0, 0.0)
+    } else if (a - l2).abs() >= (c - l2).abs() {
+        Vector2::new(a - l2, b).normalize()
+    } else {
+        Vector2::new(b, c - l2).normalize()
+    };
+    (l1, l2, v)
+}
+
+impl TriangleRest {
+    /// Rest data of the triangle (p0, p1, p2) with material `m` and, for the principal measure,
+    /// the unit principal direction `direction` (in or near the triangle's plane). `None` for a
+    /// degenerate triangle.
+    pub fn new(
+        p: [Vector3<f64>; 3],
+        m: &Material,
+        direction: Option<Vector3<f64>>,
+    ) -> Option<TriangleRest> {
+        let e0 = p[1] - p[0];
+        let normal = e0.cross(&(p[2] - p[0]));
+        let twice_area = normal.norm();
+        if twice_area <= 0.0 {
+            return None;
+        }
+        let n = normal / twice_area;
+        let x_axis = e0.normalize();
+        let y_axis = n.cross(&x_axis);
+        let local = |v: Vector3<f64>| Vector2::new(v.dot(&x_axis), v.dot(&y_axis));
+        let q = [Vector2::zeros(), local(e0), local(p[2] - p[0])];
+        let longest = [q[1] - q[0], q[2] - q[1], q[0] - q[2]]
+            .iter()
+            .map(|e| e.norm())
+            .fold(0.0, f64::max);
+        let min_altitude_m = twice_area / longest;
+        let mode = match direction.and_then(|d| local(d).try_normalize(1e-9)) {
+            Some(y) => {
+                let w = Vector2::new(y.y, -y.x);
+                let centroid = (q[0] + q[1] + q[2]) / 3.0;
+                segment_ends(&q, centroid, w)?
+            }
+            None => StrainMode::Rosette {
+                rest_inverse: Matrix2::from_columns(&[q[1] - q[0], q[2] - q[0]]).try_inverse()?,
+            },
+        };
+        Some(TriangleRest {
+            mode,
+            thickness_m: m.dermis_thickness_m,
+            e1_pa: m.e1_pa,
+            e2_pa: m.e2_pa,
+            transition_strain: m.transition_strain,
+            compression_factor: m.compression_factor,
+            rest_area_m2: 0.5 * twice_area,
+            min_altitude_m,
+        })
+    }
+}
+
+/// The wrinkle segment through `centroid` along `w`: where the line leaves the triangle.
+fn segment_ends(
+    q: &[Vector2<f64>; 3],
+    centroid: Vector2<f64>,
+    w: Vector2<f64>,
+) -> Option<StrainMode> {
+    let mut hits: Vec<(f64, u8, f64)> = Vec::with_capacity(3);
+    for k in 0..3 {
+        let (a, b) = (q[k], q[(k + 1) % 3]);
+        let e = b - a;
+        let denom = w.perp(&e);
+        if denom.abs() < 1e-300 {
+            continue;
+        }
+        // centroid + t·w = a + r·e
+        let d = a - centroid;
+        let t = d.perp(&e) / denom;
+        let r = d.perp(&w) / denom;
+        if (-1e-12..=1.0 + 1e-12).contains(&r) {
+            hits.push((t, k as u8, r.clamp(0.0, 1.0)));
+        }
+    }
+    let first = hits.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0))?;
+    let last = hits.iter().copied().max_by(|a, b| a.0.total_cmp(&b.0))?;
+    let point =
+        |(_, k, r): (f64, u8, f64)| q[k as usize] + (q[(k as usize + 1) % 3] - q[k as usize]) * r;
+    let rest_segment_m = (point(last) - point(first)).norm();
+    (rest_segment_m > 0.0).then_some(StrainMode::Principal {
+        ends: [(first.1, first.2), (last.1, last.2)],
+        rest_segment_m,
+    })
+}
+
+/// The forces and strains of a triangle at current corner positions `x`.
+#[inline]
+pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
+    let e1 = x[1] - x[0];
+    let e2 = x[2] - x[0];
+    let twice_area_sq = e1.cross(&e2).norm_squared();
+    let threshold = 1e-36 * e1.norm_squared() * e2.norm_squared();
+    if twice_area_sq.is_nan() || twice_area_sq <= threshold {
+        return TriangleResponse {
+            collapsed: true,
+            stretch_across: 1.0,
+            ..Default::default()
+        };
+    }
+    let h_a0 = rest.thickness_m * rest.rest_area_m2;
+    match rest.mode {
+        StrainMode::Rosette { rest_inverse: d } => {
+            // F = [e1 e2]·D⁻¹ (3×2), columns fa, fb.
+            let fa = e1 * d[(0, 0)] + e2 * d[(1, 0)];
+            let fb = e1 * d[(0, 1)] + e2 * d[(1, 1)];
+            let (exx, eyy, exy) = (
+                0.5 * (fa.dot(&fa) - 1.0),
+                0.5 * (fb.dot(&fb) - 1.0),
+                0.5 * fa.dot(&fb),
+            );
+            let (l1, l2, v) = symmetric_eigen(exx, exy, eyy);
+            let (s1, s2) = (law(rest, l1), law(rest, l2));
+            // S = s1·v vᵀ + s2·w wᵀ, w ⊥ v.
+            let (c, s) = (v.x, v.y);
+            let s11 = s1 * c * c + s2 * s * s;
+            let s22 = s1 * s * s + s2 * c * c;
+            let s12 = (s1 - s2) * c * s;
+            let pa = fa * s11 + fb * s12;
+            let pb = fa * s12 + fb * s22;
+            // H = −h·A0·P·D⁻ᵀ: force on corners 1 and 2.
+            let f1 = -(pa * d[(0, 0)] + pb * d[(0, 1)]) * h_a0;
+            let f2 = -(pa * d[(1, 0)] + pb * d[(1, 1)]) * h_a0;
+            TriangleResponse {
+                forces_n: [-(f1 + f2), f1, f2],
+                strain_along: l1,
+                strain_across: l2,
+                stretch_across: (1.0 + 2.0 * l2).max(0.0).sqrt(),
+                stress_pa: [s1, s2],
+                stiffness_pa: tangent(rest, l1).max(tangent(rest, l2)),
+                past_knee: l1.abs().max(l2.abs()) > rest.transition_strain,
+                collapsed: false,
+            }
+        }
+        StrainMode::Principal {
+            ends,
+            rest_segment_m,
+        } => {
+            let point = |(k, r): (u8, f64)| {
+                let k = k as usize;
+                x[k] + (x[(k + 1) % 3] - x[k]) * r
+            };
+            let segment = point(ends[1]) - point(ends[0]);
+            let length = segment.norm();
+            let stretch = (length / rest_segment_m).max(1e-9);
+            let (along, across) = (stretch - 1.0, 1.0 / stretch - 1.0);
+            let (sa, sb) = (law(rest, along), law(rest, across));
+            // dW/dλ per unit rest volume: w′(εx) − w′(εy)/λ².
+            let dw = sa - sb / (stretch * stretch);
+            let unit = if length > 0.0 {
+                segment / length
+            } else {
+                e1 / e1.norm()
+            };
+            let pull = unit * (h_a0 * dw / rest_segment_m);
+            let mut forces_n = [Vector3::zeros(); 3];
+            // The end Q′ (ends[1]) is pulled back by −pull, P′ (ends[0]) by +pull.
+            for (end, sign) in [(ends[0], 1.0), (ends[1], -1.0)] {
+                let k = end.0 as usize;
+                forces_n[k] += pull * (sign * (1.0 - end.1));
+                forces_n[(k + 1) % 3] += pull * (sign * end.1);
+            }
+            TriangleResponse {
+                forces_n,
+                strain_along: along,
+                strain_across: across,
+                stretch_across: 1.0 / stretch,
+                stress_pa: [sa, sb],
+                stiffness_pa: tangent(rest, along).max(tangent(rest, across) / (stretch * stretch)),
+                past_knee: along.abs().max(across.abs()) > rest.transition_strain,
+                collapsed: false,
+            }
+        }
+    }
+}
+
+/// Expressive wrinkle height (§3.3.1), m: a band of width b compressed from 2·l₀ = b to
+/// 2·l = b·λ (λ = 1 + ε, the stretch across the wrinkle line) bulges by d = √(l₀² − l²); zero
+/// in tension, b/2 when fully folded.
+pub fn bulge_height_m(band_size_m: f64, stretch_across: f64) -> f64 {
+    if stretch_across >= 1.0 {
+        return 0.0;
+    }
+    let l0 = 0.5 * band_size_m;
+    let l = l0 * stretch_across.max(0.0);
+    (l0 * l0 - l * l).max(0.0).sqrt()
+}

@@ -1,0 +1,303 @@
+//! Stage `expressions`: the skin as a biomechanical membrane driven by the muscles (§3 of the
+//! paper), one stage record per expression.
+//!
+//! Inputs: the face mesh, its vertex regions, the muscles stage (patches, ties, principal
+//! directions), the material table, one [`Expression`] and the [`SimulationSettings`].
+//! Output (`skinage.expression.v1`): frames at the scene's rate, each with every vertex's
+//! position (m) and every triangle's strain along and across its wrinkle line and its expressive
+//! bulge height (m, §3.3.1); plus the step statistics. Excluded (degenerate) triangles read 0.
+//!
+//! Pieces: [`kernel`] (one triangle: strain, stress, forces; the bulge formula), [`model`]
+//! (assembly, masses, springs, the explicit step and its stability limit), [`material`] (the
+//! table and its sources), [`expressions`] (timelines).
+
+pub mod expressions;
+pub mod implicit;
+pub mod kernel;
+pub mod material;
+pub mod model;
+
+pub use expressions::{load_library, parse_library, Expression, ExpressionError};
+pub use kernel::{
+    bulge_height_m, respond, symmetric_eigen, StrainMode, TriangleResponse, TriangleRest,
+};
+pub use material::{Material, MaterialOverride, MaterialTable};
+pub use model::{MassModel, ModelOptions, Scratch, SkinModel, SkinState, StepSummary, StrainModel};
+
+use crate::record::{CanonicalEncode, CanonicalWriter};
+use nalgebra::Vector3;
+
+/// How an expression is simulated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimulationSettings {
+    /// Frames recorded per second of simulated time.
+    pub frame_rate_hz: f64,
+    /// Time simulated after the release, s (the face settles back).
+    pub settle_s: f64,
+    pub strain_model: StrainModel,
+    pub mass_model: MassModel,
+    /// A run needing more explicit steps than this stops with a diagnosis instead.
+    pub max_steps: u64,
+    pub integrator: Integrator,
+    /// Selective mass scaling floor for the explicit step, s (0 = none; see [`model`]).
+    pub min_step_s: f64,
+    /// Skin farther than this from every driven vertex is held at rest, m.
+    pub active_margin_m: f64,
+}
+
+/// Time integration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Integrator {
+    /// Semi-implicit Euler at the stability limit (recomputed every step from the stiffest
+    /// element; see [`model`]).
+    Explicit,
+    /// Backward Euler with Newton–CG ([`implicit`]) at a fixed step (lumped masses).
+    Implicit { step_s: f64 },
+}
+
+impl SimulationSettings {
+    pub fn encode_into(&self, w: &mut CanonicalWriter) {
+        w.f64(self.frame_rate_hz).f64(self.settle_s);
+        w.str(match self.strain_model {
+            StrainModel::Paper => "paper",
+            StrainModel::SmallStrain => "small",
+        });
+        w.str(match self.mass_model {
+            MassModel::Paper => "paper",
+            MassModel::Lumped => "lumped",
+        });
+        w.u64(self.max_steps)
+            .f64(self.min_step_s)
+            .f64(self.active_margin_m);
+        match self.integrator {
+            Integrator::Explicit => {
+                w.str("explicit");
+            }
+            Integrator::Implicit { step_s } => {
+                w.str("implicit").f64(step_s);
+            }
+        }
+    }
+}
+
+/// One recorded instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub time_s: f64,
+    pub positions_m: Vec<Vector3<f64>>,
+    /// Per face triangle.
+    pub strain_along: Vec<f64>,
+    pub strain_across: Vec<f64>,
+    pub bulge_m: Vec<f64>,
+    pub kinetic_energy_j: f64,
+}
+
+/// An expression's simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpressionOutput {
+    pub name: String,
+    pub frames: Vec<Frame>,
+    pub steps: u64,
+    /// Steps taken while some triangle was past its knee (the step then follows E2).
+    pub stiff_steps: u64,
+    pub smallest_step_s: f64,
+    pub largest_step_s: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SkinError {
+    #[error("expression `{expression}`: the simulation left finite numbers at t = {time_s:.4} s (vertex {vertex}); stopped before writing NaN")]
+    Diverged {
+        expression: String,
+        time_s: f64,
+        vertex: usize,
+    },
+    #[error("expression `{expression}`: the explicit step limit is {step_s:e} s (stiffest modulus {modulus_pa:e} Pa), which needs {needed} steps, over the limit of {limit}; use a coarser mesh, softer skin or fewer seconds")]
+    TooManySteps {
+        expression: String,
+        step_s: f64,
+        modulus_pa: f64,
+        needed: u64,
+        limit: u64,
+    },
+}
+
+/// The skin an expression moves: every vertex within `margin_m` of a vertex tied to a muscle it
+/// contracts. The rest is held at rest (the far skin's motion is negligible and costs the most).
+pub fn active_vertices(
+    positions_m: &[nalgebra::Point3<f64>],
+    ties: &[crate::muscles::Tie],
+    peak_contractions: &[f64],
+    margin_m: f64,
+) -> Vec<bool> {
+    let driven: Vec<nalgebra::Point3<f64>> = ties
+        .iter()
+        .zip(positions_m)
+        .filter(|(tie, _)| matches!(tie, crate::muscles::Tie::Muscle { muscle, .. } if peak_contractions[muscle.index()] > 0.0))
+        .map(|(_, p)| *p)
+        .collect();
+    let margin_sq = margin_m * margin_m;
+    positions_m
+        .iter()
+        .map(|p| driven.iter().any(|d| (p - d).norm_squared() <= margin_sq))
+        .collect()
+}
+
+/// Simulates `expression` from rest.
+pub fn simulate_expression(
+    model: &SkinModel,
+    expression: &Expression,
+    peak_contractions: &[f64],
+    triangle_count: usize,
+    settings: &SimulationSettings,
+) -> Result<ExpressionOutput, SkinError> {
+    let mut state = model.rest_state();
+    let mut scratch = model.scratch();
+    let mut summary = model.respond_into(&state.positions_m, &mut scratch);
+    let total_s = expression.duration_s() + settings.settle_s;
+    let frame_count = (total_s * settings.frame_rate_hz).ceil().max(1.0) as usize;
+    let frame_interval_s = total_s / frame_count as f64;
+    let mut contractions = vec![0.0; peak_contractions.len()];
+    let mut work = match settings.integrator {
+        Integrator::Implicit { .. } => Some(implicit::ImplicitWork::new(model)),
+        Integrator::Explicit => None,
+    };
+    let mut output = ExpressionOutput {
+        name: expression.name.clone(),
+        frames: vec![record_frame(model, &state, &scratch, 0.0, triangle_count)],
+        steps: 0,
+        stiff_steps: 0,
+        smallest_step_s: f64::INFINITY,
+        largest_step_s: 0.0,
+    };
+    let mut time_s = 0.0;
+    for frame in 1..=frame_count {
+        let frame_end = frame as f64 * frame_interval_s;
+        while time_s < frame_end - 1e-15 * frame_end.max(1.0) {
+            let modulus = summary.stiffest_modulus_pa;
+            let limit = match settings.integrator {
+                Integrator::Explicit => model.stable_step_s(modulus),
+                Integrator::Implicit { step_s } => step_s,
+            };
+            let remaining = frame_end - time_s;
+            let substeps = (remaining / limit).ceil().max(1.0);
+            let needed = output.steps as f64 + (total_s - time_s) / limit;
+            if needed > settings.max_steps as f64 {
+                return Err(SkinError::TooManySteps {
+                    expression: expression.name.clone(),
+                    step_s: limit,
+                    modulus_pa: modulus,
+                    needed: needed as u64,
+                    limit: settings.max_steps,
+                });
+            }
+            let dt = remaining / substeps;
+            let envelope = expression.envelope(time_s + dt);
+            for (c, peak) in contractions.iter_mut().zip(peak_contractions) {
+                *c = peak * envelope;
+            }
+            let past_knee = summary.past_knee;
+            summary = match work.as_mut() {
+                None => model.step(&mut state, &mut scratch, &contractions, dt),
+                Some(work) => implicit::implicit_step(
+                    model,
+                    &mut state,
+                    &mut scratch,
+                    work,
+                    &contractions,
+                    dt,
+                    &implicit::ImplicitSettings::default(),
+                ),
+            };
+            time_s = if substeps <= 1.0 {
+                frame_end
+            } else {
+                time_s + dt
+            };
+            output.steps += 1;
+            if past_knee {
+                output.stiff_steps += 1;
+            }
+            output.smallest_step_s = output.smallest_step_s.min(dt);
+            output.largest_step_s = output.largest_step_s.max(dt);
+        }
+        if let Some(vertex) = state
+            .positions_m
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
+        {
+            return Err(SkinError::Diverged {
+                expression: expression.name.clone(),
+                time_s,
+                vertex,
+            });
+        }
+        output.frames.push(record_frame(
+            model,
+            &state,
+            &scratch,
+            frame_end,
+            triangle_count,
+        ));
+    }
+    Ok(output)
+}
+
+fn record_frame(
+    model: &SkinModel,
+    state: &SkinState,
+    scratch: &Scratch,
+    time_s: f64,
+    triangle_count: usize,
+) -> Frame {
+    let mut strain_along = vec![0.0; triangle_count];
+    let mut strain_across = vec![0.0; triangle_count];
+    let mut bulge_m = vec![0.0; triangle_count];
+    for (slot, response) in scratch.responses.iter().enumerate() {
+        let t = model.triangle_ids[slot].index();
+        strain_along[t] = response.strain_along;
+        strain_across[t] = response.strain_across;
+        bulge_m[t] = bulge_height_m(model.triangle_band_m[slot], response.stretch_across);
+    }
+    Frame {
+        time_s,
+        positions_m: state.positions_m.clone(),
+        strain_along,
+        strain_across,
+        bulge_m,
+        kinetic_energy_j: model.kinetic_energy_j(state),
+    }
+}
+
+impl ExpressionOutput {
+    /// Per triangle, the largest bulge over the frames, m.
+    pub fn peak_bulge_m(&self) -> Vec<f64> {
+        let n = self.frames.first().map_or(0, |f| f.bulge_m.len());
+        (0..n)
+            .map(|t| self.frames.iter().map(|f| f.bulge_m[t]).fold(0.0, f64::max))
+            .collect()
+    }
+}
+
+impl CanonicalEncode for ExpressionOutput {
+    fn canonical_bytes(&self) -> Vec<u8> {
+        let mut w = CanonicalWriter::new("skinage.expression.v1");
+        w.str(&self.name).u64(self.steps).u64(self.stiff_steps);
+        w.f64(self.smallest_step_s).f64(self.largest_step_s);
+        w.len(self.frames.len());
+        for f in &self.frames {
+            w.f64(f.time_s).f64(f.kinetic_energy_j);
+            w.len(f.positions_m.len());
+            for p in &f.positions_m {
+                w.f64(p.x).f64(p.y).f64(p.z);
+            }
+            w.len(f.bulge_m.len());
+            for t in 0..f.bulge_m.len() {
+                w.f64(f.strain_along[t])
+                    .f64(f.strain_across[t])
+                    .f64(f.bulge_m[t]);
+            }
+        }
+        w.finish()
+    }
+}

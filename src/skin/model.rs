@@ -1,0 +1,602 @@
+//! Global assembly and time stepping: the kernel on every triangle, gathered on vertices, and
+//! the per-vertex motion of §3.2.
+//!
+//! Prepared once at rest ([`SkinModel::new`]): flat arrays of triangle rest data, a vertex →
+//! (triangle, corner) incidence list in a fixed order, vertex masses, spring targets. A step
+//! ([`SkinModel::step`]) fills per-triangle force slots in parallel, then each vertex sums its
+//! slots in that fixed order — the result does not depend on the thread count — and moves. No
+//! allocation happens per step.
+//!
+//! **Motion.** a = a_int + a_ext + a_visco. With [`MassModel::Paper`] (§3.2 as printed, with the
+//! constants its units need): a_int = F_int / (ρ·h·w·L_j), L_j the summed rest length of the
+//! edges at vertex j and w = (√3/12)·(mean edge length at j), the strip width for which an
+//! equilateral mesh gives the lumped mass; a_ext = F_ext / (ρ·h·A_j). With [`MassModel::Lumped`]
+//! one mass ρ·h·A_j divides every force. a_visco = −v/τ is integrated exactly
+//! (v ← v·e^(−Δt/τ)), so damping sets no step limit. Integrator: semi-implicit (symplectic)
+//! Euler, v += Δt·a, x += Δt·v.
+//!
+//! **Connective springs** (F_ext): vertex j is pulled toward its tie target p_j with stiffness
+//! k_c·A_j and the rest length its tie has at rest (zero force at rest). A muscle tie's target
+//! moves with its muscle's contraction c: p = A + (1 − c)·(B − A), A the attachment point (the
+//! patch's v = 0 edge below the tie, or a sphincter's centre) and B the tie point at rest — the
+//! exact image of S(u*, v*) under the contraction map, precomputed so a step evaluates no spline.
+//!
+//! **Time step** (explicit): Δt ≤ ½·min over triangles of (smallest altitude)/√(E_eff/ρ), E_eff
+//! the stiffest tangent modulus in effect (E1, or E2 once a triangle is past its knee — checked
+//! after every step), scaled by √(min m_int/m_lumped) for the paper's masses, and ≤ ½·2/ω for
+//! the stiffest spring.
+
+use super::kernel::{respond, TriangleResponse, TriangleRest};
+use super::material::MaterialTable;
+use crate::anatomy::Region;
+use crate::mesh::{FaceMesh, TriangleId};
+use crate::muscles::{MusclesOutput, Tie};
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+/// How accelerations are formed from forces (§3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MassModel {
+    Paper,
+    Lumped,
+}
+
+/// Which strain measure triangles with a principal direction use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StrainModel {
+    /// The paper: the principal (large-strain) measure where a muscle guides, the rosette elsewhere.
+    Paper,
+    /// The rosette everywhere (for the accuracy study).
+    SmallStrain,
+}
+
+/// How a [`SkinModel`] is built from the face.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModelOptions {
+    pub strain_model: StrainModel,
+    pub mass_model: MassModel,
+    /// Selective mass scaling floor, s (0 = none).
+    pub min_step_s: f64,
+}
+
+/// A chunk of triangle slots and their rest data, as the force pass hands them out.
+type TriangleChunk<'a> = (
+    &'a mut [TriangleResponse],
+    (&'a [TriangleRest], &'a [[u32; 3]]),
+);
+
+/// The simulated skin: everything prepared at rest.
+pub struct SkinModel {
+    pub rest_positions_m: Vec<Vector3<f64>>,
+    /// Triangles that carry stress, and their ids in the face mesh.
+    pub triangle_vertices: Vec<[u32; 3]>,
+    pub triangle_ids: Vec<TriangleId>,
+    pub triangle_rest: Vec<TriangleRest>,
+    pub triangle_band_m: Vec<f64>,
+    pub triangle_density: Vec<f64>,
+    /// CSR: corners of vertex j are `incidence[offsets[j]..offsets[j + 1]]`, as (slot, corner).
+    incidence_offsets: Vec<u32>,
+    incidence: Vec<(u32, u8)>,
+    pub lumped_mass_kg: Vec<f64>,
+    internal_mass_kg: Vec<f64>,
+    external_mass_kg: Vec<f64>,
+    spring_stiffness_n_per_m: Vec<f64>,
+    spring_rest_m: Vec<f64>,
+    /// Tie target at c = 0 (B) and its attachment (A); muscle index or `u16::MAX` for an anchor.
+    target_rest: Vec<Vector3<f64>>,
+    target_root: Vec<Vector3<f64>>,
+    target_muscle: Vec<u16>,
+    pub damping_time_s: Vec<f64>,
+    pub mass_model: MassModel,
+    /// ½·min over triangles of altitude·√ρ, scaled for the paper's masses: the membrane limit
+    /// is this over √E.
+    membrane_step_scale: f64,
+    /// The stable step with every triangle in its soft phase, and the springs' limit, s.
+    soft_step_s: f64,
+    spring_step_s: f64,
+    /// The largest low-strain modulus: a stiffness above it means a triangle is past its knee.
+    largest_e1_pa: f64,
+    /// Vertices whose mass selective mass scaling raised, and the mass added (fraction of the
+    /// physical total).
+    pub mass_scaled_vertices: usize,
+    pub added_mass_fraction: f64,
+}
+
+/// Positions and velocities, m and m/s.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkinState {
+    pub positions_m: Vec<Vector3<f64>>,
+    pub velocities_m_s: Vec<Vector3<f64>>,
+}
+
+/// Triangles per work unit; meshes smaller than [`PARALLEL_FROM`] triangles run on one thread
+/// (below it the cost of handing out work exceeds the work).
+const CHUNK: usize = 1024;
+const PARALLEL_FROM: usize = 8192;
+
+/// What a force pass found, reduced exactly over all triangles.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepSummary {
+    pub stiffest_modulus_pa: f64,
+    pub past_knee: bool,
+}
+
+/// Per-triangle scratch, reused every step.
+pub struct Scratch {
+    pub responses: Vec<TriangleResponse>,
+    /// e^(−Δt/τ_j) for the step `damping_step_s` it was computed for.
+    damping_factor: Vec<f64>,
+    damping_step_s: f64,
+}
+
+impl SkinModel {
+    pub fn new(
+        mesh: &FaceMesh,
+        vertex_regions: &[Region],
+        muscles: &MusclesOutput,
+        materials: &MaterialTable,
+        options: ModelOptions,
+        active_vertices: Option<&[bool]>,
+    ) -> SkinModel {
+        let ModelOptions {
+            strain_model,
+            mass_model,
+            min_step_s,
+        } = options;
+        let active = |v: usize| active_vertices.is_none_or(|a| a[v]);
+        let vertex_count = mesh.vertex_count();
+        let rest_positions_m: Vec<Vector3<f64>> =
+            mesh.vertex_positions_m.iter().map(|p| p.coords).collect();
+        let excluded: std::collections::BTreeSet<TriangleId> =
+            mesh.mechanics_excluded.iter().copied().collect();
+        let mut triangle_vertices = Vec::new();
+        let mut triangle_ids = Vec::new();
+        let mut triangle_rest = Vec::new();
+        let mut triangle_band_m = Vec::new();
+        let mut triangle_density = Vec::new();
+        for (t, tri) in mesh.triangle_vertices.iter().enumerate() {
+            let id = TriangleId(t as u32);
+            if excluded.contains(&id) || !tri.iter().any(|v| active(v.index())) {
+                continue;
+            }
+            let corners = tri.map(|v| rest_positions_m[v.index()]);
+            let region = majority_region(tri.map(|v| vertex_regions[v.index()]));
+            let material = materials.get(region);
+            let direction = match strain_model {
+                StrainModel::Paper => muscles.triangle_directions[t],
+                StrainModel::SmallStrain => None,
+            };
+            let Some(rest) = TriangleRest::new(corners, material, direction)
+                .or_else(|| TriangleRest::new(corners, material, None))
+            else {
+                continue;
+            };
+            triangle_vertices.push(tri.map(|v| v.0));
+            triangle_ids.push(id);
+            triangle_rest.push(rest);
+            // Wrinkle lines exist where a muscle gives the skin a principal direction (§3.3.1);
+            // elsewhere no band is set and no bulge is raised.
+            let has_wrinkle_line = muscles.triangle_directions[t].is_some();
+            triangle_band_m.push(if has_wrinkle_line {
+                material.band_size_m
+            } else {
+                0.0
+            });
+            triangle_density.push(material.density_kg_m3);
+        }
+
+        let mut counts = vec![0u32; vertex_count + 1];
+        for tri in &triangle_vertices {
+            for &v in tri {
+                counts[v as usize + 1] += 1;
+            }
+        }
+        for j in 0..vertex_count {
+            counts[j + 1] += counts[j];
+        }
+        let incidence_offsets = counts.clone();
+        let mut fill = counts;
+        let mut incidence = vec![(0u32, 0u8); triangle_vertices.len() * 3];
+        for (slot, tri) in triangle_vertices.iter().enumerate() {
+            for (corner, &v) in tri.iter().enumerate() {
+                incidence[fill[v as usize] as usize] = (slot as u32, corner as u8);
+                fill[v as usize] += 1;
+            }
+        }
+
+        let mut lumped_mass_kg = vec![0.0; vertex_count];
+        let mut area_m2 = vec![0.0; vertex_count];
+        let mut edge_sum_m = vec![0.0; vertex_count];
+        let mut edge_count = vec![0u32; vertex_count];
+        for (slot, tri) in triangle_vertices.iter().enumerate() {
+            let rest = &triangle_rest[slot];
+            let share = rest.rest_area_m2 / 3.0;
+            for k in 0..3 {
+                let v = tri[k] as usize;
+                lumped_mass_kg[v] += triangle_density[slot] * rest.thickness_m * share;
+                area_m2[v] += share;
+                // Each interior edge is seen from two triangles: half its length from each.
+                let l = (rest_positions_m[tri[(k + 1) % 3] as usize] - rest_positions_m[v]).norm();
+                for end in [v, tri[(k + 1) % 3] as usize] {
+                    edge_sum_m[end] += 0.5 * l;
+                    edge_count[end] += 1;
+                }
+            }
+        }
+        let internal_mass_kg: Vec<f64> = (0..vertex_count)
+            .map(|j| {
+                if edge_count[j] == 0 || area_m2[j] == 0.0 {
+                    return 0.0;
+                }
+                let per_area = lumped_mass_kg[j] / area_m2[j];
+                let edges_at_j = edge_count[j] as f64 / 2.0;
+                let mean_edge = edge_sum_m[j] / edges_at_j;
+                let strip = 3.0f64.sqrt() / 12.0 * mean_edge;
+                per_area * strip * edge_sum_m[j]
+            })
+            .collect();
+        // Vertices outside the active region are held at rest (zero mass = not moved).
+        for (j, m) in lumped_mass_kg.iter_mut().enumerate() {
+            if !active(j) {
+                *m = 0.0;
+            }
+        }
+        // Selective mass scaling: a triangle whose soft-phase limit ½·altitude/√(E1/ρ) is below
+        // `min_step_s` (slivers) raises its vertices' masses by (min_step/limit)², so no element
+        // holds the whole face's step below `min_step_s`. The added mass is reported.
+        let physical_mass_kg: f64 = lumped_mass_kg.iter().sum();
+        let mut scale = vec![1.0f64; vertex_count];
+        for (slot, tri) in triangle_vertices.iter().enumerate() {
+            let rest = &triangle_rest[slot];
+            let limit = 0.5 * rest.min_altitude_m / (rest.e1_pa / triangle_density[slot]).sqrt();
+            if limit < min_step_s {
+                let factor = (min_step_s / limit).powi(2);
+                for &v in tri {
+                    scale[v as usize] = scale[v as usize].max(factor);
+                }
+            }
+        }
+        let mass_scaled_vertices = scale.iter().filter(|&&s| s > 1.0).count();
+        for (m, s) in lumped_mass_kg.iter_mut().zip(&scale) {
+            *m *= s;
+        }
+        let added_mass_fraction =
+            lumped_mass_kg.iter().sum::<f64>() / physical_mass_kg.max(f64::MIN_POSITIVE) - 1.0;
+        let internal_mass_kg: Vec<f64> = internal_mass_kg
+            .iter()
+            .zip(&scale)
+            .enumerate()
+            .map(|(j, (m, s))| if active(j) { m * s } else { 0.0 })
+            .collect();
+        let external_mass_kg = lumped_mass_kg.clone();
+
+        let mut spring_stiffness_n_per_m = vec![0.0; vertex_count];
+        let mut spring_rest_m = vec![0.0; vertex_count];
+        let mut target_rest = vec![Vector3::zeros(); vertex_count];
+        let mut target_root = vec![Vector3::zeros(); vertex_count];
+        let mut target_muscle = vec![u16::MAX; vertex_count];
+        let mut damping_time_s = vec![0.0; vertex_count];
+        for j in 0..vertex_count {
+            let material = materials.get(vertex_regions[j]);
+            spring_stiffness_n_per_m[j] = material.connective_stiffness_pa_per_m * area_m2[j];
+            damping_time_s[j] = material.damping_time_s;
+            let (rest_target, root, muscle) = match muscles.ties[j] {
+                Tie::Muscle { muscle, u, v, .. } => {
+                    let m = &muscles.muscles[muscle.index()];
+                    let b = m.patch.point(u, v).coords;
+                    let a = match m.centre_m {
+                        Some(c) if m.kind == crate::anatomy::MuscleKind::Sphincter => c.coords,
+                        _ => m.patch.point(u, 0.0).coords,
+                    };
+                    (b, a, muscle.0)
+                }
+                Tie::Anchor { anchor_m, .. } => (anchor_m.coords, anchor_m.coords, u16::MAX),
+            };
+            target_rest[j] = rest_target;
+            target_root[j] = root;
+            target_muscle[j] = muscle;
+            spring_rest_m[j] = (rest_positions_m[j] - rest_target).norm();
+        }
+        let mass_ratio = match mass_model {
+            MassModel::Lumped => 1.0,
+            MassModel::Paper => internal_mass_kg
+                .iter()
+                .zip(&lumped_mass_kg)
+                .filter(|(_, l)| **l > 0.0)
+                .map(|(i, l)| i / l)
+                .fold(1.0, f64::min),
+        };
+        // Each triangle's limit uses the smallest (scaled) mass density among its corners.
+        let density_scale: Vec<f64> = triangle_vertices
+            .iter()
+            .map(|t| {
+                t.iter()
+                    .map(|&v| scale[v as usize])
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        let membrane_step_scale = 0.5
+            * mass_ratio.sqrt()
+            * triangle_rest
+                .iter()
+                .zip(&triangle_density)
+                .zip(&density_scale)
+                .map(|((r, rho), s)| r.min_altitude_m * (rho * s).sqrt())
+                .fold(f64::INFINITY, f64::min);
+        let soft_step_s = 0.5
+            * mass_ratio.sqrt()
+            * triangle_rest
+                .iter()
+                .zip(&triangle_density)
+                .zip(&density_scale)
+                .map(|((r, rho), s)| r.min_altitude_m / (r.e1_pa / (rho * s)).sqrt())
+                .fold(f64::INFINITY, f64::min);
+        let spring_step_s = 0.5
+            * spring_stiffness_n_per_m
+                .iter()
+                .zip(&external_mass_kg)
+                .filter(|(k, m)| **m > 0.0 && **k > 0.0)
+                .map(|(k, m)| 2.0 / (k / m).sqrt())
+                .fold(f64::INFINITY, f64::min);
+        let largest_e1_pa = triangle_rest.iter().map(|r| r.e1_pa).fold(0.0, f64::max);
+        SkinModel {
+            mass_scaled_vertices,
+            added_mass_fraction,
+            membrane_step_scale,
+            soft_step_s,
+            spring_step_s,
+            largest_e1_pa,
+            rest_positions_m,
+            triangle_vertices,
+            triangle_ids,
+            triangle_rest,
+            triangle_band_m,
+            triangle_density,
+            incidence_offsets,
+            incidence,
+            lumped_mass_kg,
+            internal_mass_kg,
+            external_mass_kg,
+            spring_stiffness_n_per_m,
+            spring_rest_m,
+            target_rest,
+            target_root,
+            target_muscle,
+            damping_time_s,
+            mass_model,
+        }
+    }
+
+    pub fn vertex_count(&self) -> usize {
+        self.rest_positions_m.len()
+    }
+
+    pub fn rest_state(&self) -> SkinState {
+        SkinState {
+            positions_m: self.rest_positions_m.clone(),
+            velocities_m_s: vec![Vector3::zeros(); self.vertex_count()],
+        }
+    }
+
+    pub fn scratch(&self) -> Scratch {
+        Scratch {
+            responses: vec![TriangleResponse::default(); self.triangle_rest.len()],
+            damping_factor: vec![1.0; self.vertex_count()],
+            damping_step_s: 0.0,
+        }
+    }
+
+    /// Fills `scratch` with every triangle's response at `positions` (fixed slots, in parallel
+    /// for large meshes) and returns the stiffest tangent modulus in effect, Pa, and whether any
+    /// triangle is past its knee — exact maxima, so the thread count cannot change them.
+    pub fn respond_into(&self, positions: &[Vector3<f64>], scratch: &mut Scratch) -> StepSummary {
+        let fill = |(out, (rest, tri)): TriangleChunk<'_>| {
+            let mut summary = StepSummary::default();
+            for ((o, r), t) in out.iter_mut().zip(rest).zip(tri) {
+                let x = [
+                    positions[t[0] as usize],
+                    positions[t[1] as usize],
+                    positions[t[2] as usize],
+                ];
+                *o = respond(r, &x);
+                summary.stiffest_modulus_pa = summary.stiffest_modulus_pa.max(o.stiffness_pa);
+                summary.past_knee |= o.past_knee;
+            }
+            summary
+        };
+        let summaries: Vec<StepSummary> = if self.triangle_rest.len() >= PARALLEL_FROM {
+            scratch
+                .responses
+                .par_chunks_mut(CHUNK)
+                .zip(
+                    self.triangle_rest
+                        .par_chunks(CHUNK)
+                        .zip(self.triangle_vertices.par_chunks(CHUNK)),
+                )
+                .map(fill)
+                .collect()
+        } else {
+            scratch
+                .responses
+                .chunks_mut(CHUNK)
+                .zip(
+                    self.triangle_rest
+                        .chunks(CHUNK)
+                        .zip(self.triangle_vertices.chunks(CHUNK)),
+                )
+                .map(fill)
+                .collect()
+        };
+        summaries
+            .into_iter()
+            .fold(StepSummary::default(), |a, b| StepSummary {
+                stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
+                past_knee: a.past_knee || b.past_knee,
+            })
+    }
+
+    /// The explicit stability limit when the stiffest tangent modulus in effect is
+    /// `modulus_pa`, s: min over triangles of ½·altitude/√(max(E, E1_t)/ρ_t) — which is
+    /// min(soft limit, scale/√E) exactly — and the springs' limit.
+    pub fn stable_step_s(&self, modulus_pa: f64) -> f64 {
+        let stiff = if modulus_pa > 0.0 {
+            self.membrane_step_scale / modulus_pa.sqrt()
+        } else {
+            f64::INFINITY
+        };
+        self.soft_step_s.min(stiff).min(self.spring_step_s)
+    }
+
+    /// Whether a stiffness reported by [`Self::stiffest_modulus_pa`] means the stiff phase.
+    pub fn is_stiff(&self, modulus_pa: f64) -> bool {
+        modulus_pa > self.largest_e1_pa * (1.0 + 1e-9)
+    }
+
+    /// The internal (membrane) force on vertex j from the responses in `scratch`, N.
+    #[inline]
+    pub fn internal_force(&self, j: usize, scratch: &Scratch) -> Vector3<f64> {
+        let (a, b) = (
+            self.incidence_offsets[j] as usize,
+            self.incidence_offsets[j + 1] as usize,
+        );
+        let mut f = Vector3::zeros();
+        for &(slot, corner) in &self.incidence[a..b] {
+            f += scratch.responses[slot as usize].forces_n[corner as usize];
+        }
+        f
+    }
+
+    /// Where vertex j's spring pulls toward with the muscles at `contractions`, m.
+    #[inline]
+    pub fn spring_target(&self, j: usize, contractions: &[f64]) -> Vector3<f64> {
+        let m = self.target_muscle[j];
+        if m == u16::MAX {
+            return self.target_rest[j];
+        }
+        let keep = 1.0 - contractions[m as usize];
+        self.target_root[j] + (self.target_rest[j] - self.target_root[j]) * keep
+    }
+
+    /// One explicit step of `dt_s` with the muscles at `contractions`; `scratch` must hold the
+    /// responses at `state`'s positions and holds those at the new positions afterwards.
+    pub fn step(
+        &self,
+        state: &mut SkinState,
+        scratch: &mut Scratch,
+        contractions: &[f64],
+        dt_s: f64,
+    ) -> StepSummary {
+        if scratch.damping_step_s != dt_s {
+            for (factor, tau) in scratch.damping_factor.iter_mut().zip(&self.damping_time_s) {
+                *factor = (-dt_s / tau).exp();
+            }
+            scratch.damping_step_s = dt_s;
+        }
+        let scratch_ref = &*scratch;
+        let advance = |(j, (x, v)): (usize, (&mut Vector3<f64>, &mut Vector3<f64>))| {
+            let mass = self.lumped_mass_kg[j];
+            if mass <= 0.0 {
+                return;
+            }
+            let internal = self.internal_force(j, scratch_ref);
+            let external = self.spring_force(j, *x, contractions);
+            let acceleration = match self.mass_model {
+                MassModel::Lumped => (internal + external) / mass,
+                MassModel::Paper => {
+                    internal / self.internal_mass_kg[j] + external / self.external_mass_kg[j]
+                }
+            };
+            *v += acceleration * dt_s;
+            *v *= scratch_ref.damping_factor[j];
+            *x += *v * dt_s;
+        };
+        if self.vertex_count() >= PARALLEL_FROM / 2 {
+            state
+                .positions_m
+                .par_iter_mut()
+                .with_min_len(CHUNK)
+                .zip(state.velocities_m_s.par_iter_mut())
+                .enumerate()
+                .for_each(advance);
+        } else {
+            state
+                .positions_m
+                .iter_mut()
+                .zip(state.velocities_m_s.iter_mut())
+                .enumerate()
+                .for_each(advance);
+        }
+        self.respond_into(&state.positions_m, scratch)
+    }
+
+    /// The force on every vertex at `positions` (membrane + springs), N, into `out`; `scratch`
+    /// receives the triangle responses.
+    pub fn forces_into(
+        &self,
+        positions: &[Vector3<f64>],
+        contractions: &[f64],
+        scratch: &mut Scratch,
+        out: &mut [Vector3<f64>],
+    ) -> StepSummary {
+        let summary = self.respond_into(positions, scratch);
+        let scratch_ref = &*scratch;
+        let force = |(j, f): (usize, &mut Vector3<f64>)| {
+            *f = self.internal_force(j, scratch_ref)
+                + self.spring_force(j, positions[j], contractions);
+        };
+        if self.vertex_count() >= PARALLEL_FROM / 2 {
+            out.par_iter_mut()
+                .with_min_len(CHUNK)
+                .enumerate()
+                .for_each(force);
+        } else {
+            out.iter_mut().enumerate().for_each(force);
+        }
+        summary
+    }
+
+    /// The connective spring's force on vertex j at `x`, N.
+    #[inline]
+    pub fn spring_force(&self, j: usize, x: Vector3<f64>, contractions: &[f64]) -> Vector3<f64> {
+        let offset = x - self.spring_target(j, contractions);
+        let length = offset.norm();
+        if length > 0.0 {
+            offset * (-self.spring_stiffness_n_per_m[j] * (length - self.spring_rest_m[j]) / length)
+        } else {
+            Vector3::zeros()
+        }
+    }
+
+    /// A diagonal estimate of each vertex's stiffness, N/m (spring + E1·h·A/altitude² of the
+    /// triangles around it): the Jacobi preconditioner of the implicit solve.
+    pub fn stiffness_estimate_n_per_m(&self) -> Vec<f64> {
+        let mut k = self.spring_stiffness_n_per_m.clone();
+        for (tri, rest) in self.triangle_vertices.iter().zip(&self.triangle_rest) {
+            let kt = rest.e1_pa * rest.thickness_m * rest.rest_area_m2
+                / (rest.min_altitude_m * rest.min_altitude_m);
+            for &v in tri {
+                k[v as usize] += kt;
+            }
+        }
+        k
+    }
+
+    /// Kinetic energy with the lumped masses, J.
+    pub fn kinetic_energy_j(&self, state: &SkinState) -> f64 {
+        state
+            .velocities_m_s
+            .iter()
+            .zip(&self.lumped_mass_kg)
+            .map(|(v, m)| 0.5 * m * v.norm_squared())
+            .sum()
+    }
+}
+
+/// The region most of a triangle's corners lie in (the first corner's on a three-way split).
+fn majority_region(r: [Region; 3]) -> Region {
+    if r[1] == r[2] {
+        r[1]
+    } else {
+        r[0]
+    }
+}

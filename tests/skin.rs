@@ -1,0 +1,460 @@
+//! The skin membrane against independent answers: the patch test, energy gradients by finite
+//! differences, the strain-gauge rosette solved by hand, a uniaxial strip, exact decay, the
+//! bulge formula, small-strain agreement of the two measures (property test).
+
+mod common;
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use proptest::prelude::*;
+use skinage::anatomy::Region;
+use skinage::mesh::{parse_obj, FaceMesh, LengthUnit, LoadOptions};
+use skinage::muscles::{MusclesOutput, Tie};
+use skinage::skin::{
+    bulge_height_m, respond, Material, MaterialTable, SkinModel, StrainModel, TriangleRest,
+};
+use std::path::Path;
+
+fn material() -> Material {
+    Material::default_for(Region::Forehead)
+}
+
+/// The strain energy per unit rest volume of the two-phase law (κ on compression).
+fn energy_density(m: &Material, e: f64) -> f64 {
+    let a = e.abs();
+    let w = if a <= m.transition_strain {
+        0.5 * m.e1_pa * a * a
+    } else {
+        let t = m.transition_strain;
+        0.5 * m.e1_pa * t * t + m.e1_pa * t * (a - t) + 0.5 * m.e2_pa * (a - t) * (a - t)
+    };
+    if e >= 0.0 {
+        w
+    } else {
+        w * m.compression_factor
+    }
+}
+
+/// An irregular flat mesh: a 6 × 6 grid, interior vertices jittered, 1 cm cells.
+fn irregular_sheet() -> FaceMesh {
+    let n = 6;
+    let mut text = String::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let interior = i > 0 && j > 0 && i < n && j < n;
+            let (dx, dy) = if interior {
+                (
+                    0.3 * ((i * 7 + j * 3) as f64).sin(),
+                    0.3 * ((i * 5 + j * 11) as f64).cos(),
+                )
+            } else {
+                (0.0, 0.0)
+            };
+            let (x, y) = (0.01 * (i as f64 + dx), 0.01 * (j as f64 + dy));
+            text += &format!("v {x} {y} 0\nvt {} {}\n", x / 0.06, y / 0.06);
+        }
+    }
+    let id = |i: usize, j: usize| j * (n + 1) + i + 1;
+    for j in 0..n {
+        for i in 0..n {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            if (i + j) % 2 == 0 {
+                text += &format!("f {a}/{a} {b}/{b} {c}/{c}\nf {a}/{a} {c}/{c} {d}/{d}\n");
+            } else {
+                text += &format!("f {a}/{a} {b}/{b} {d}/{d}\nf {b}/{b} {c}/{c} {d}/{d}\n");
+            }
+        }
+    }
+    parse_obj(
+        Path::new("sheet.obj"),
+        &text,
+        LoadOptions {
+            unit: LengthUnit::M,
+            scale: 1.0,
+        },
+    )
+    .unwrap()
+    .0
+}
+
+fn corners(
+    mesh: &FaceMesh,
+    t: usize,
+    map: impl Fn(Vector3<f64>) -> Vector3<f64>,
+) -> [Vector3<f64>; 3] {
+    mesh.triangle_vertices[t].map(|v| map(mesh.vertex_positions_m[v.index()].coords))
+}
+
+#[test]
+fn patch_test_uniform_stretch_gives_every_triangle_the_same_strain_and_stress() {
+    let mesh = irregular_sheet();
+    let a = Matrix3::new(1.08, 0.03, 0.0, 0.01, 0.95, 0.0, 0.0, 0.0, 1.0);
+    let deform = |p: Vector3<f64>| a * p;
+    // The exact Green strain of the imposed map, in the plane.
+    let c = a.transpose() * a;
+    let (exx, eyy, exy) = (
+        0.5 * (c[(0, 0)] - 1.0),
+        0.5 * (c[(1, 1)] - 1.0),
+        0.5 * c[(0, 1)],
+    );
+    let (e1, e2, _) = skinage::skin::symmetric_eigen(exx, exy, eyy);
+    let m = material();
+    for t in 0..mesh.triangle_count() {
+        let rest = TriangleRest::new(corners(&mesh, t, |p| p), &m, None).unwrap();
+        let r = respond(&rest, &corners(&mesh, t, deform));
+        assert!(
+            (r.strain_along - e1).abs() <= 1e-9 * e1.abs(),
+            "triangle {t}: {} vs {e1}",
+            r.strain_along
+        );
+        assert!(
+            (r.strain_across - e2).abs() <= 1e-9 * e2.abs(),
+            "triangle {t}"
+        );
+        assert!((r.stress_pa[0] - m.stress_pa(e1)).abs() <= 1e-9 * m.stress_pa(e1).abs());
+        assert!(
+            (r.stress_pa[1] - m.stress_pa(e2) * m.compression_factor).abs()
+                <= 1e-9 * (m.stress_pa(e2) * m.compression_factor).abs()
+        );
+    }
+    // Uniform stress is in equilibrium: interior vertices feel no net membrane force.
+    let mut net = vec![Vector3::zeros(); mesh.vertex_count()];
+    let mut scale = 0.0f64;
+    for t in 0..mesh.triangle_count() {
+        let rest = TriangleRest::new(corners(&mesh, t, |p| p), &m, None).unwrap();
+        let r = respond(&rest, &corners(&mesh, t, deform));
+        for (k, v) in mesh.triangle_vertices[t].iter().enumerate() {
+            net[v.index()] += r.forces_n[k];
+            scale = scale.max(r.forces_n[k].norm());
+        }
+    }
+    for (v, f) in net.iter().enumerate() {
+        let (i, j) = (v % 7, v / 7);
+        if i > 0 && j > 0 && i < 6 && j < 6 {
+            assert!(f.norm() <= 1e-9 * scale, "vertex {v}: {f}");
+        }
+    }
+}
+
+#[test]
+fn the_principal_measure_passes_the_patch_test_along_a_uniform_direction() {
+    let mesh = irregular_sheet();
+    let a = Matrix3::new(1.12, 0.0, 0.0, 0.0, 0.9, 0.0, 0.0, 0.0, 1.0);
+    let m = material();
+    let lambda_x = 1.12; // the wrinkle line runs along x, ⊥ the direction y
+    for t in 0..mesh.triangle_count() {
+        let rest = TriangleRest::new(corners(&mesh, t, |p| p), &m, Some(Vector3::y())).unwrap();
+        let r = respond(&rest, &corners(&mesh, t, |p| a * p));
+        assert!(
+            (r.strain_along - (lambda_x - 1.0)).abs() < 1e-12,
+            "triangle {t}"
+        );
+        assert!((r.strain_across - (1.0 / lambda_x - 1.0)).abs() < 1e-12);
+        let sum = r.forces_n[0] + r.forces_n[1] + r.forces_n[2];
+        let scale = r.forces_n.iter().map(|f| f.norm()).fold(0.0, f64::max);
+        assert!(sum.norm() <= 1e-12 * scale, "triangle {t}");
+    }
+}
+
+/// The rosette by hand: three edge gauges, the 3 × 3 system solved with nalgebra, against the
+/// kernel's strain tensor (its principal values).
+#[test]
+fn the_rosette_of_edge_gauges_gives_the_kernels_strain() {
+    let p = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(0.01, 0.001, 0.0),
+        Vector3::new(0.003, 0.008, 0.0),
+    ];
+    let x = [
+        p[0],
+        Vector3::new(0.0104, 0.0012, 0.0003),
+        Vector3::new(0.0028, 0.0083, -0.0002),
+    ];
+    let m = material();
+    let r = respond(&TriangleRest::new(p, &m, None).unwrap(), &x);
+    let mut rows = Matrix3::zeros();
+    let mut gauges = Vector3::zeros();
+    for k in 0..3 {
+        let (a, b) = (k, (k + 1) % 3);
+        let rest = p[b] - p[a];
+        let (c, s) = (rest.x / rest.norm(), rest.y / rest.norm());
+        rows[(k, 0)] = c * c;
+        rows[(k, 1)] = s * s;
+        rows[(k, 2)] = s * c;
+        gauges[k] =
+            ((x[b] - x[a]).norm_squared() - rest.norm_squared()) / (2.0 * rest.norm_squared());
+    }
+    let e = rows.lu().solve(&gauges).unwrap();
+    let (l1, l2, _) = skinage::skin::symmetric_eigen(e.x, 0.5 * e.z, e.y);
+    assert!(
+        (r.strain_along - l1).abs() < 1e-12 && (r.strain_across - l2).abs() < 1e-12,
+        "{} {} vs {l1} {l2}",
+        r.strain_along,
+        r.strain_across
+    );
+}
+
+/// Forces are −∂W/∂x of W = h·A₀·Σ w(εᵢ): central differences agree, for both measures, in
+/// tension and past the knee, and the three forces sum to zero.
+#[test]
+fn forces_are_the_gradient_of_the_strain_energy() {
+    let p = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(0.01, 0.0, 0.0),
+        Vector3::new(0.004, 0.009, 0.0),
+    ];
+    let m = material();
+    for (direction, x) in [
+        (
+            None,
+            [
+                p[0],
+                Vector3::new(0.0112, 0.0004, 0.0002),
+                Vector3::new(0.0041, 0.0094, -0.0003),
+            ],
+        ),
+        (
+            None,
+            [
+                p[0],
+                Vector3::new(0.0145, 0.0004, 0.0002),
+                Vector3::new(0.0041, 0.0094, -0.0003),
+            ],
+        ),
+        (
+            Some(Vector3::new(0.2, 1.0, 0.0).normalize()),
+            [
+                p[0],
+                Vector3::new(0.0121, 0.0004, 0.0002),
+                Vector3::new(0.0036, 0.0092, 0.0003),
+            ],
+        ),
+    ] {
+        let rest = TriangleRest::new(p, &m, direction).unwrap();
+        let energy = |x: &[Vector3<f64>; 3]| {
+            let r = respond(&rest, x);
+            let strains = match rest.mode {
+                skinage::skin::StrainMode::Rosette { .. } => [r.strain_along, r.strain_across],
+                skinage::skin::StrainMode::Principal { .. } => [r.strain_along, r.strain_across],
+            };
+            rest.thickness_m
+                * rest.rest_area_m2
+                * strains.iter().map(|&e| energy_density(&m, e)).sum::<f64>()
+        };
+        let r = respond(&rest, &x);
+        let sum = r.forces_n.iter().fold(Vector3::zeros(), |a, f| a + f);
+        assert!(sum.norm() < 1e-12 * r.forces_n[1].norm());
+        let h = 1e-9;
+        for k in 0..3 {
+            for axis in 0..3 {
+                let (mut plus, mut minus) = (x, x);
+                plus[k][axis] += h;
+                minus[k][axis] -= h;
+                let fd = -(energy(&plus) - energy(&minus)) / (2.0 * h);
+                let f = r.forces_n[k][axis];
+                assert!(
+                    (f - fd).abs() <= 1e-5 * r.forces_n[k].norm().max(1e-12),
+                    "corner {k} axis {axis}: {f} vs {fd}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_large_strain_measure_stays_valid_where_the_rosette_leaves_its_domain() {
+    let p = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(0.01, 0.0, 0.0),
+        Vector3::new(0.0, 0.01, 0.0),
+    ];
+    let stretch = |v: Vector3<f64>| Vector3::new(3.0 * v.x, v.y / 3.0, v.z);
+    let x = p.map(stretch);
+    let m = material();
+    let rosette = respond(&TriangleRest::new(p, &m, None).unwrap(), &x);
+    assert!(
+        rosette.strain_along > 1.0,
+        "small-strain reading leaves (−1, 1): {}",
+        rosette.strain_along
+    );
+    let principal = respond(&TriangleRest::new(p, &m, Some(Vector3::y())).unwrap(), &x);
+    assert!((principal.strain_along - 2.0).abs() < 1e-12, "λx = 3");
+    assert!(principal.stretch_across > 0.0 && (principal.stretch_across - 1.0 / 3.0).abs() < 1e-12);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    /// For a small incompressible stretch along the wrinkle line, the rosette and the principal
+    /// measure agree to second order.
+    #[test]
+    fn the_two_measures_agree_for_small_strains(
+        eps in -1e-3f64..1e-3,
+        angle in 0.0f64..std::f64::consts::PI,
+        shape in 0.2f64..0.8,
+        height in 0.4f64..1.2,
+    ) {
+        let p = [Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.01, 0.0, 0.0), Vector3::new(0.01 * shape, 0.01 * height, 0.0)];
+        let (c, s) = (angle.cos(), angle.sin());
+        let along = Vector3::new(c, s, 0.0);   // the wrinkle line
+        let across = Vector3::new(-s, c, 0.0); // the principal direction
+        let lambda = 1.0 + eps;
+        let map = |v: Vector3<f64>| along * (lambda * v.dot(&along)) + across * (v.dot(&across) / lambda);
+        let x = p.map(map);
+        let m = material();
+        let rosette = respond(&TriangleRest::new(p, &m, None).unwrap(), &x);
+        let principal = respond(&TriangleRest::new(p, &m, Some(across)).unwrap(), &x);
+        let bound = 4.0 * eps * eps + 1e-14;
+        let (r_along, r_across) = if eps >= 0.0 { (rosette.strain_along, rosette.strain_across) } else { (rosette.strain_across, rosette.strain_along) };
+        prop_assert!((r_along - principal.strain_along).abs() <= bound, "{} vs {}", r_along, principal.strain_along);
+        prop_assert!((r_across - principal.strain_across).abs() <= bound);
+    }
+}
+
+#[test]
+fn bulge_heights_follow_the_triangle_of_the_paper() {
+    // l0 = 1 mm (band 2 mm) compressed to l = 0.8 mm: d = √(1 − 0.64) mm = 0.6 mm.
+    assert!((bulge_height_m(2e-3, 0.8) - 0.6e-3).abs() < 1e-15);
+    assert_eq!(bulge_height_m(2e-3, 1.0), 0.0);
+    assert_eq!(bulge_height_m(2e-3, 1.3), 0.0);
+    assert!(
+        (bulge_height_m(2e-3, 0.0) - 1e-3).abs() < 1e-18,
+        "fully folded: b/2"
+    );
+}
+
+/// A model of the sheet with anchors everywhere and (almost) no spring: only the membrane acts.
+fn sheet_model(mesh: &FaceMesh, spring_pa_per_m: f64, pinned: &[bool]) -> SkinModel {
+    let mut table = MaterialTable::default();
+    for m in &mut table.materials {
+        m.connective_stiffness_pa_per_m = spring_pa_per_m;
+    }
+    let muscles = MusclesOutput {
+        muscles: Vec::new(),
+        ties: mesh
+            .vertex_positions_m
+            .iter()
+            .map(|p| Tie::Anchor {
+                anchor_m: *p - Vector3::z() * 0.003,
+                rest_length_m: 0.002,
+            })
+            .collect(),
+        vertex_dermis_m: vec![0.001; mesh.vertex_count()],
+        vertex_directions: vec![None; mesh.vertex_count()],
+        triangle_directions: vec![None; mesh.triangle_count()],
+    };
+    let regions = vec![Region::Forehead; mesh.vertex_count()];
+    let active: Vec<bool> = pinned.iter().map(|p| !p).collect();
+    let options = skinage::skin::ModelOptions {
+        strain_model: StrainModel::Paper,
+        mass_model: skinage::skin::MassModel::Lumped,
+        min_step_s: 0.0,
+    };
+    SkinModel::new(mesh, &regions, &muscles, &table, options, Some(&active))
+}
+
+#[test]
+fn a_free_vertex_speed_decays_exactly_as_exp_of_minus_t_over_tau() {
+    let mesh = irregular_sheet();
+    let model = sheet_model(&mesh, 1e-12, &vec![false; mesh.vertex_count()]);
+    let mut state = model.rest_state();
+    let v0 = Vector3::new(0.01, -0.02, 0.005);
+    state.velocities_m_s.iter_mut().for_each(|v| *v = v0);
+    let mut scratch = model.scratch();
+    model.respond_into(&state.positions_m, &mut scratch);
+    let (dt, steps) = (1e-5, 3000);
+    for _ in 0..steps {
+        model.step(&mut state, &mut scratch, &[], dt);
+    }
+    let tau = material().damping_time_s;
+    let expected = v0 * (-(dt * steps as f64) / tau).exp();
+    for v in &state.velocities_m_s {
+        assert!(
+            (v - expected).norm() <= 1e-9 * expected.norm(),
+            "{v} vs {expected}"
+        );
+    }
+}
+
+/// A strip pinned at x = 0, its x = L end pinned at a prescribed stretch, relaxed dynamically:
+/// the reaction on the pulled end over the rest cross-section follows the law's nominal stress
+/// (1 + ε)·σ(E), E the Green strain — E1 below the knee, E2 above it.
+#[test]
+fn a_stretched_strip_follows_the_two_phase_law_with_its_knee() {
+    let (nx, ny, cell) = (8usize, 2usize, 0.002);
+    let mut text = String::new();
+    for j in 0..=ny {
+        for i in 0..=nx {
+            text += &format!(
+                "v {} {} 0\nvt {} {}\n",
+                i as f64 * cell,
+                j as f64 * cell,
+                i as f64 / nx as f64,
+                j as f64 / ny as f64
+            );
+        }
+    }
+    let id = |i: usize, j: usize| j * (nx + 1) + i + 1;
+    for j in 0..ny {
+        for i in 0..nx {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            text += &format!("f {a}/{a} {b}/{b} {c}/{c}\nf {a}/{a} {c}/{c} {d}/{d}\n");
+        }
+    }
+    let (mesh, _) = parse_obj(
+        Path::new("strip.obj"),
+        &text,
+        LoadOptions {
+            unit: LengthUnit::M,
+            scale: 1.0,
+        },
+    )
+    .unwrap();
+    let pinned: Vec<bool> = (0..mesh.vertex_count())
+        .map(|v| v % (nx + 1) == 0 || v % (nx + 1) == nx)
+        .collect();
+    let model = sheet_model(&mesh, 1e-12, &pinned);
+    let m = material();
+    let mut curve = Vec::new();
+    for strain in [0.05, 0.15, 0.34, 0.45, 0.6] {
+        let mut state = model.rest_state();
+        let length = nx as f64 * cell;
+        for (v, x) in state.positions_m.iter_mut().enumerate() {
+            // Start from the homogeneous stretch, then let the interior relax.
+            x.x *= 1.0 + strain;
+            if !pinned[v] {
+                x.x += 1e-5 * ((v * 13) as f64).sin() * cell;
+            }
+        }
+        let mut scratch = model.scratch();
+        model.respond_into(&state.positions_m, &mut scratch);
+        for _ in 0..20000 {
+            let dt = model.stable_step_s(
+                scratch
+                    .responses
+                    .iter()
+                    .map(|r| r.stiffness_pa)
+                    .fold(0.0, f64::max),
+            );
+            model.step(&mut state, &mut scratch, &[], dt);
+        }
+        let reaction: f64 = (0..mesh.vertex_count())
+            .filter(|v| v % (nx + 1) == nx)
+            .map(|v| -model.internal_force(v, &scratch).x)
+            .sum();
+        let section = m.dermis_thickness_m * ny as f64 * cell;
+        let green = 0.5 * ((1.0 + strain) * (1.0 + strain) - 1.0);
+        let nominal = (1.0 + strain) * m.stress_pa(green);
+        let measured = reaction / section;
+        assert!(
+            (measured - nominal).abs() <= 1e-5 * nominal,
+            "ε = {strain}: {measured} vs {nominal} Pa"
+        );
+        curve.push((green, measured / (1.0 + strain)));
+        let _ = length;
+    }
+    // The measured curve's slopes: E1 between the two points below the knee, E2 above it.
+    let slope = |a: (f64, f64), b: (f64, f64)| (b.1 - a.1) / (b.0 - a.0);
+    assert!(curve[1].0 < m.transition_strain && curve[2].0 > m.transition_strain);
+    assert!((slope(curve[0], curve[1]) - m.e1_pa).abs() < 1e-3 * m.e1_pa);
+    assert!((slope(curve[3], curve[4]) - m.e2_pa).abs() < 1e-3 * m.e2_pa);
+    let _ = Point3::<f64>::origin();
+}
