@@ -15,11 +15,16 @@
 //! (v ← v·e^(−Δt/τ)), so damping sets no step limit. Integrator: semi-implicit (symplectic)
 //! Euler, v += Δt·a, x += Δt·v.
 //!
-//! **Connective springs** (F_ext): vertex j is pulled toward its tie target p_j with stiffness
-//! k_c·A_j and the rest length its tie has at rest (zero force at rest). A muscle tie's target
-//! moves with its muscle's contraction c: p = A + (1 − c)·(B − A), A the attachment point (the
-//! patch's v = 0 edge below the tie, or a sphincter's centre) and B the tie point at rest — the
-//! exact image of S(u*, v*) under the contraction map, precomputed so a step evaluates no spline.
+//! **Connective springs** (F_ext): vertex j hangs from its tie point p_j (a muscle's patch point,
+//! or a fixed anchor) at its rest offset o_j = x_j(rest) − p_j(rest), whose length is the tie's
+//! rest length (the hypodermis, plus the dermis it hangs from). The spring pulls x_j toward
+//! p_j + o_j with stiffness k_c·A_j: along the tie it is the length spring of the paper; sideways
+//! it adds the same stiffness against shear. (A length-only spring lets a vertex swing freely on a
+//! sphere about its anchor: in a released brow raise the forehead's edge vertices swung 6 mm and
+//! stayed there.) A muscle tie's point moves with its muscle's contraction c:
+//! p = A + (1 − c)·(B − A), A the attachment (the patch's v = 0 edge below the tie, or a
+//! sphincter's centre) and B the tie point at rest — the exact image of S(u*, v*) under the
+//! contraction map, precomputed so a step evaluates no spline. Zero force at rest.
 //!
 //! **Time step** (explicit): Δt ≤ ½·min over triangles of (smallest altitude)/√(E_eff/ρ), E_eff
 //! the stiffest tangent modulus in effect (E1, or E2 once a triangle is past its knee — checked
@@ -292,10 +297,11 @@ impl SkinModel {
                 }
                 Tie::Anchor { anchor_m, .. } => (anchor_m.coords, anchor_m.coords, u16::MAX),
             };
-            target_rest[j] = rest_target;
-            target_root[j] = root;
+            let offset = rest_positions_m[j] - rest_target;
+            target_rest[j] = rest_target + offset;
+            target_root[j] = root + offset;
             target_muscle[j] = muscle;
-            spring_rest_m[j] = (rest_positions_m[j] - rest_target).norm();
+            spring_rest_m[j] = offset.norm();
         }
         let mass_ratio = match mass_model {
             MassModel::Lumped => 1.0,
@@ -466,7 +472,8 @@ impl SkinModel {
         f
     }
 
-    /// Where vertex j's spring pulls toward with the muscles at `contractions`, m.
+    /// Where vertex j's spring pulls it toward with the muscles at `contractions` (its tie point
+    /// plus its rest offset), m.
     #[inline]
     pub fn spring_target(&self, j: usize, contractions: &[f64]) -> Vector3<f64> {
         let m = self.target_muscle[j];
@@ -558,13 +565,12 @@ impl SkinModel {
     /// The connective spring's force on vertex j at `x`, N.
     #[inline]
     pub fn spring_force(&self, j: usize, x: Vector3<f64>, contractions: &[f64]) -> Vector3<f64> {
-        let offset = x - self.spring_target(j, contractions);
-        let length = offset.norm();
-        if length > 0.0 {
-            offset * (-self.spring_stiffness_n_per_m[j] * (length - self.spring_rest_m[j]) / length)
-        } else {
-            Vector3::zeros()
-        }
+        (self.spring_target(j, contractions) - x) * self.spring_stiffness_n_per_m[j]
+    }
+
+    /// The length of vertex j's tie at rest, m.
+    pub fn tie_rest_length_m(&self, j: usize) -> f64 {
+        self.spring_rest_m[j]
     }
 
     /// A diagonal estimate of each vertex's stiffness, N/m (spring + E1·h·A/altitude² of the

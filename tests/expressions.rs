@@ -1,0 +1,131 @@
+//! Whole-face simulations: a released face returns to rest, a brow raise converges under mesh
+//! refinement, the implicit integrator converges to the explicit answer at first order.
+
+mod common;
+
+use common::*;
+use skinage::scene::Scene;
+
+/// The largest distance of `vertex` from its rest position over the run's frames, m.
+fn peak_displacement(products: &skinage::pipeline::RunProducts, vertex: usize) -> f64 {
+    let rest = products.face.vertex_positions_m[vertex].coords;
+    products.expressions[0]
+        .frames
+        .iter()
+        .map(|f| (f.positions_m[vertex] - rest).norm())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_released_face_returns_to_rest_with_kinetic_energy_decaying() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = quick_scene(dir.path(), "canonical.toml", &["quick_brows"], "");
+    let mut scene = Scene::load(&scene).unwrap();
+    scene.expressions.as_mut().unwrap().settings.settle_s = 0.3;
+    let products = skinage::pipeline::run_products(&scene).unwrap();
+    let frames = &products.expressions[0].frames;
+    let peak = frames
+        .iter()
+        .map(|f| f.kinetic_energy_j)
+        .fold(0.0, f64::max);
+    assert!(peak > 0.0);
+    let last = frames.last().unwrap();
+    assert!(
+        last.kinetic_energy_j < 1e-3 * peak,
+        "{} of {peak}",
+        last.kinetic_energy_j
+    );
+    // Energy falls monotonically over the settling tail (every frame after 0.1 s).
+    let tail: Vec<f64> = frames
+        .iter()
+        .filter(|f| f.time_s > 0.1)
+        .map(|f| f.kinetic_energy_j)
+        .collect();
+    assert!(tail.windows(2).all(|w| w[1] <= w[0] * 1.0001), "{tail:?}");
+    let moved = |f: &skinage::skin::Frame| {
+        f.positions_m
+            .iter()
+            .zip(&products.face.vertex_positions_m)
+            .map(|(p, r)| (p - r.coords).norm())
+            .fold(0.0, f64::max)
+    };
+    let max_moved = frames.iter().map(moved).fold(0.0, f64::max);
+    assert!(max_moved > 1e-4, "the brows moved: {max_moved}");
+    assert!(
+        moved(last) < 0.02 * max_moved,
+        "back to rest: {} of {max_moved}",
+        moved(last)
+    );
+}
+
+/// The same brow raise on the canonical face refined 0, 1 and 2 times: the peak displacement of
+/// a brow vertex (MediaPipe landmark 105, the same vertex at every level) converges.
+#[test]
+fn a_brow_raise_converges_under_mesh_refinement() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut displacements = Vec::new();
+    for level in 0..=2 {
+        let path = quick_scene(dir.path(), "canonical.toml", &["quick_brows"], "");
+        let mut scene = Scene::load(&path).unwrap();
+        scene.face.subdivision_levels = level;
+        let products = skinage::pipeline::run_products(&scene).unwrap();
+        displacements.push(peak_displacement(&products, 105));
+    }
+    let (d0, d1, d2) = (displacements[0], displacements[1], displacements[2]);
+    assert!(d2 > 1e-5, "{displacements:?}");
+    assert!(
+        (d2 - d1).abs() < (d1 - d0).abs(),
+        "not converging: {displacements:?}"
+    );
+}
+
+/// Backward Euler at steps of 2–4 ms (9–17× the explicit limit on this face) stays finite and
+/// agrees with the explicit reference to well under 1 % of the motion.
+#[test]
+fn the_implicit_integrator_agrees_with_the_explicit_one_at_large_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &str| {
+        let path = quick_scene(
+            dir.path(),
+            "canonical.toml",
+            &["quick_brows"],
+            &format!("mass_model = \"lumped\"\n{extra}"),
+        );
+        let scene = Scene::load(&path).unwrap();
+        let products = skinage::pipeline::run_products(&scene).unwrap();
+        let rest: Vec<_> = products
+            .face
+            .vertex_positions_m
+            .iter()
+            .map(|p| p.coords)
+            .collect();
+        // The field at the end of the hold (t = 40 ms; frames every 20 ms).
+        (
+            products.expressions[0].frames[2].positions_m.clone(),
+            rest,
+            products.expressions[0].largest_step_s,
+        )
+    };
+    let (reference, rest, explicit_step) = run("");
+    let rms = |a: &[nalgebra::Vector3<f64>], b: &[nalgebra::Vector3<f64>]| {
+        (a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).norm_squared())
+            .sum::<f64>()
+            / a.len() as f64)
+            .sqrt()
+    };
+    let motion = rms(&reference, &rest);
+    for step_ms in [4.0, 2.0] {
+        let (positions, _, step) = run(&format!(
+            "integrator = \"implicit\"\nimplicit_step_ms = {step_ms}"
+        ));
+        assert!(step > 8.0 * explicit_step, "{step} vs {explicit_step}");
+        assert!(positions.iter().all(|p| p.iter().all(|x| x.is_finite())));
+        let error = rms(&positions, &reference);
+        assert!(
+            error < 0.01 * motion,
+            "{step_ms} ms: {error:e} m of {motion:e} m"
+        );
+    }
+}
