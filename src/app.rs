@@ -82,7 +82,7 @@ fn run_command(
     let products = pool.install(|| pipeline::run_products(&scene))?;
     let log = &products.log;
     record::write_run(&out, log)?;
-    let pictures = write_expression_pictures(&products, &out)?;
+    let pictures = write_expression_pictures(&products, scene.face.texture_path.as_deref(), &out)?;
     for stage in &log.stages {
         print_stage_line(&stage.record);
         for warning in &stage.record.warnings {
@@ -98,10 +98,23 @@ fn run_command(
 
 /// For each expression, its peak frame (largest total bulge): the bulge heights (0–0.5 mm) and
 /// the strain across the wrinkle lines (−0.2 to +0.2) on the deformed face, as PNGs beside the run.
-fn write_expression_pictures(products: &pipeline::RunProducts, out: &Path) -> Result<Vec<PathBuf>> {
+fn write_expression_pictures(
+    products: &pipeline::RunProducts,
+    texture_path: Option<&Path>,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
     let Some(muscles) = &products.muscles else {
         return Ok(Vec::new());
     };
+    if products.expressions.is_empty() {
+        return Ok(Vec::new());
+    }
+    let texture = texture_path
+        .map(|path| {
+            render::Texture::load(path)
+                .with_context(|| format!("{}: cannot decode the texture", path.display()))
+        })
+        .transpose()?;
     let stem = out
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -122,15 +135,27 @@ fn write_expression_pictures(products: &pipeline::RunProducts, out: &Path) -> Re
             .iter()
             .map(|p| nalgebra::Point3::from(*p))
             .collect();
-        for (what, values, range) in [
-            ("bulge", &peak.bulge_m, (0.0, 0.5e-3)),
-            ("strain", &peak.strain_across, (-0.2, 0.2)),
+        for (what, values, range, style) in [
+            (
+                "bulge",
+                &peak.bulge_m,
+                (0.0, 0.5e-3),
+                render::FieldStyle::OverSkin,
+            ),
+            (
+                "strain",
+                &peak.strain_across,
+                (-0.2, 0.2),
+                render::FieldStyle::Everywhere,
+            ),
         ] {
             let image = render::render_scalar_field(
                 &products.face,
+                texture.as_ref(),
                 &positions,
                 values,
                 range,
+                style,
                 muscles,
                 480,
                 540,

@@ -7,7 +7,7 @@
 
 mod overlay;
 
-pub use overlay::{render_muscle_overlay, render_scalar_field, OverlayView};
+pub use overlay::{render_muscle_overlay, render_scalar_field, FieldStyle, OverlayView};
 
 use image::{Rgb, RgbImage};
 use nalgebra::{Point2, Point3, Rotation3, Vector3};

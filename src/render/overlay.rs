@@ -131,14 +131,27 @@ fn muscle_bounds(muscles: &MusclesOutput) -> Option<(Point3<f64>, Point3<f64>)> 
     Some((lo - grow, hi + grow))
 }
 
+/// How a scalar field is laid over the face.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FieldStyle {
+    /// Every triangle coloured by its value (for signed fields such as strain).
+    Everywhere,
+    /// The skin (texture or plain) shown where the value is at the bottom of the range, the
+    /// colour rising over it with the value (for bulge heights, zero almost everywhere).
+    OverSkin,
+}
+
 /// A per-triangle scalar field on a (deformed) face, colour-mapped (viridis from `range.0` to
 /// `range.1`) over Lambert shading, from the front and three-quarter; `frame_from` frames the
 /// camera (the muscles' extent).
+#[allow(clippy::too_many_arguments)]
 pub fn render_scalar_field(
     mesh: &FaceMesh,
+    texture: Option<&Texture>,
     positions_m: &[Point3<f64>],
     per_triangle: &[f64],
     range: (f64, f64),
+    style: FieldStyle,
     frame_from: &MusclesOutput,
     panel_width: usize,
     panel_height: usize,
@@ -165,8 +178,26 @@ pub fn render_scalar_field(
             let n = (b - a).cross(&(c - a)).try_normalize(0.0).unwrap_or(light);
             let lambert = (0.3 + 0.7 * n.dot(&light).abs()) as f32;
             let t = (per_triangle[f.triangle] - range.0) / (range.1 - range.0);
-            let colour = crate::record::foxglove::viridis(t);
-            [colour.r * lambert, colour.g * lambert, colour.b * lambert]
+            let c = crate::record::foxglove::viridis(t);
+            let field = [c.r, c.g, c.b];
+            let colour = match style {
+                FieldStyle::Everywhere => field,
+                FieldStyle::OverSkin => {
+                    let skin = match texture {
+                        Some(texture) => {
+                            let uv = mesh.corner_texcoords[f.triangle];
+                            let w = f.weights;
+                            texture.sample(nalgebra::Point2::from(
+                                uv[0].coords * w[0] + uv[1].coords * w[1] + uv[2].coords * w[2],
+                            ))
+                        }
+                        None => SKIN_WITHOUT_TEXTURE,
+                    };
+                    let alpha = (3.0 * t).clamp(0.0, 1.0) as f32;
+                    std::array::from_fn(|k| skin[k] * (1.0 - alpha) + field[k] * alpha)
+                }
+            };
+            colour.map(|x| x * lambert)
         });
         let panel = canvas.downsample(SUPERSAMPLE);
         image::imageops::replace(&mut out, &panel, (k * panel_width) as i64, 0);

@@ -18,8 +18,8 @@
 //! **Connective springs** (F_ext): vertex j hangs from its tie point p_j (a muscle's patch point,
 //! or a fixed anchor) at its rest offset o_j = x_j(rest) − p_j(rest), whose length is the tie's
 //! rest length (the hypodermis, plus the dermis it hangs from). The spring pulls x_j toward
-//! p_j + o_j with stiffness k_c·A_j: along the tie it is the length spring of the paper; sideways
-//! it adds the same stiffness against shear. (A length-only spring lets a vertex swing freely on a
+//! p_j + o_j with stiffness k_c·A_j along the tie (the length spring of the paper) and k_c·A_j/3
+//! across it (the hypodermis resists shear with G = E/3, incompressible). (A length-only spring lets a vertex swing freely on a
 //! sphere about its anchor: in a released brow raise the forehead's edge vertices swung 6 mm and
 //! stayed there.) A muscle tie's point moves with its muscle's contraction c:
 //! p = A + (1 − c)·(B − A), A the attachment (the patch's v = 0 edge below the tie, or a
@@ -91,6 +91,8 @@ pub struct SkinModel {
     target_rest: Vec<Vector3<f64>>,
     target_root: Vec<Vector3<f64>>,
     target_muscle: Vec<u16>,
+    /// Unit direction of each tie at rest (from its point to the vertex).
+    tie_axis: Vec<Vector3<f64>>,
     pub damping_time_s: Vec<f64>,
     pub mass_model: MassModel,
     /// ½·min over triangles of altitude·√ρ, scaled for the paper's masses: the membrane limit
@@ -113,6 +115,9 @@ pub struct SkinState {
     pub positions_m: Vec<Vector3<f64>>,
     pub velocities_m_s: Vec<Vector3<f64>>,
 }
+
+/// Shear over normal stiffness of a connective tie: G/E = 1/3 for an incompressible layer.
+const SHEAR_TO_NORMAL: f64 = 1.0 / 3.0;
 
 /// Triangles per work unit; meshes smaller than [`PARALLEL_FROM`] triangles run on one thread
 /// (below it the cost of handing out work exceeds the work).
@@ -280,6 +285,7 @@ impl SkinModel {
         let mut target_rest = vec![Vector3::zeros(); vertex_count];
         let mut target_root = vec![Vector3::zeros(); vertex_count];
         let mut target_muscle = vec![u16::MAX; vertex_count];
+        let mut tie_axis = vec![Vector3::z(); vertex_count];
         let mut damping_time_s = vec![0.0; vertex_count];
         for j in 0..vertex_count {
             let material = materials.get(vertex_regions[j]);
@@ -298,6 +304,7 @@ impl SkinModel {
                 Tie::Anchor { anchor_m, .. } => (anchor_m.coords, anchor_m.coords, u16::MAX),
             };
             let offset = rest_positions_m[j] - rest_target;
+            tie_axis[j] = offset.try_normalize(0.0).unwrap_or_else(Vector3::z);
             target_rest[j] = rest_target + offset;
             target_root[j] = root + offset;
             target_muscle[j] = muscle;
@@ -368,6 +375,7 @@ impl SkinModel {
             target_rest,
             target_root,
             target_muscle,
+            tie_axis,
             damping_time_s,
             mass_model,
         }
@@ -562,10 +570,14 @@ impl SkinModel {
         summary
     }
 
-    /// The connective spring's force on vertex j at `x`, N.
+    /// The connective spring's force on vertex j at `x`, N: stiffness k along the tie, k/3
+    /// across it (an incompressible layer's shear modulus is a third of its Young's modulus).
     #[inline]
     pub fn spring_force(&self, j: usize, x: Vector3<f64>, contractions: &[f64]) -> Vector3<f64> {
-        (self.spring_target(j, contractions) - x) * self.spring_stiffness_n_per_m[j]
+        let d = self.spring_target(j, contractions) - x;
+        let axis = self.tie_axis[j];
+        let along = axis * d.dot(&axis);
+        (along + (d - along) * SHEAR_TO_NORMAL) * self.spring_stiffness_n_per_m[j]
     }
 
     /// The length of vertex j's tie at rest, m.

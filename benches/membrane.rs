@@ -1,0 +1,116 @@
+//! Triangle-steps per second of the explicit membrane step, at about 1k, 10k and 100k triangles
+//! on 1 and 2 threads, on the peers' problem (`shared/peers/membrane_common.py`): an n × n grid of
+//! 1 mm cells, two triangles per cell, stretched 2 % with a 5 %-of-cell jitter, every vertex tied
+//! to an anchor at rest. Run with `cargo bench --bench membrane`; `scripts/bench-peers.sh` runs
+//! the C and NumPy peers beside it and prints the ratios.
+//!
+//! How the steps differ: ours reads the rosette (Green strain of F, as the peers) but applies the
+//! two-phase law to the *principal* strains (a 2×2 eigen-decomposition per triangle, where the
+//! peers apply it to each tensor component with a trace term), scales compression by κ, sums the
+//! forces per vertex from fixed per-triangle slots (deterministic for any thread count, where
+//! the peers scatter-add), and damps exactly (one exp per vertex and step).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use nalgebra::{Point2, Point3, Vector3};
+use skinage::anatomy::Region;
+use skinage::mesh::{FaceMesh, VertexId};
+use skinage::muscles::{MusclesOutput, Tie};
+use skinage::skin::{MassModel, MaterialTable, ModelOptions, SkinModel, StrainModel};
+
+fn grid(target_triangles: usize) -> FaceMesh {
+    let n = ((target_triangles as f64 / 2.0).sqrt()).ceil() as usize;
+    let h = 1e-3;
+    let nv = n + 1;
+    let mut positions = Vec::new();
+    for j in 0..nv {
+        for i in 0..nv {
+            positions.push(Point3::new(i as f64 * h, j as f64 * h, 0.0));
+        }
+    }
+    let mut triangles = Vec::new();
+    let mut uvs = Vec::new();
+    for j in 1..nv {
+        for i in 1..nv {
+            let v0 = (j - 1) * nv + (i - 1);
+            let (v1, v2, v3) = (v0 + 1, j * nv + i, j * nv + i - 1);
+            for t in [[v0, v1, v3], [v1, v2, v3]] {
+                triangles.push(t.map(|v| VertexId(v as u32)));
+                uvs.push(t.map(|v| Point2::new(positions[v].x, positions[v].y)));
+            }
+        }
+    }
+    FaceMesh {
+        vertex_positions_m: positions,
+        triangle_vertices: triangles,
+        corner_texcoords: uvs,
+        mechanics_excluded: Vec::new(),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("explicit_step");
+    group.sample_size(10);
+    for target in [1_000usize, 10_000, 100_000] {
+        let mesh = grid(target);
+        let ties = mesh
+            .vertex_positions_m
+            .iter()
+            .map(|p| Tie::Anchor {
+                anchor_m: *p - Vector3::z() * 0.003,
+                rest_length_m: 0.002,
+            })
+            .collect();
+        let muscles = MusclesOutput {
+            muscles: Vec::new(),
+            ties,
+            vertex_dermis_m: vec![0.001; mesh.vertex_count()],
+            vertex_directions: vec![None; mesh.vertex_count()],
+            triangle_directions: vec![None; mesh.triangle_count()],
+        };
+        let regions = vec![Region::Cheek; mesh.vertex_count()];
+        let options = ModelOptions {
+            strain_model: StrainModel::SmallStrain,
+            mass_model: MassModel::Lumped,
+            min_step_s: 0.0,
+        };
+        let model = SkinModel::new(
+            &mesh,
+            &regions,
+            &muscles,
+            &MaterialTable::default(),
+            options,
+            None,
+        );
+        let triangles = model.triangle_rest.len() as u64;
+        group.throughput(Throughput::Elements(triangles));
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut state = model.rest_state();
+            for (k, x) in state.positions_m.iter_mut().enumerate() {
+                let jitter = Vector3::new(
+                    (1.0 + 12.9898 * k as f64).sin(),
+                    (1.0 + 12.9898 * k as f64 + 78.233).sin(),
+                    (1.0 + 12.9898 * k as f64 + 156.466).sin(),
+                ) * 0.05e-3;
+                *x = *x * 1.02 + jitter;
+            }
+            let mut scratch = model.scratch();
+            model.respond_into(&state.positions_m, &mut scratch);
+            let dt = model.stable_step_s(0.0);
+            group.bench_with_input(
+                BenchmarkId::new(format!("{threads}_threads"), triangles),
+                &triangles,
+                |b, _| {
+                    pool.install(|| b.iter(|| model.step(&mut state, &mut scratch, &[], dt)));
+                },
+            );
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
