@@ -44,7 +44,7 @@ print("\n| triangles | skinage 1 thr | skinage 2 thr | C AoS f64 | C SoA f64 | N
 print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
 for t in sorted({k[1] for k in ours}):
     near = lambda tag: next((v for (p, n), v in peers.items() if p.startswith(tag) and abs(n - t) / t < 0.1), float("nan"))
-    c, s, npy = near("ref_f64"), near("soa_f64"), near("numpy")
+    c, s, npy = near("c-ref-f64"), near("c-soa-f64"), near("numpy-f64")
     one, two = ours.get((1, t), float("nan")), ours.get((2, t), float("nan"))
     print(f"| {t} | {one:.2e} | {two:.2e} | {c:.2e} | {s:.2e} | {npy:.2e} | {one / c:.2f} | {two / c:.2f} | {one / npy:.1f} |")
 PY
