@@ -12,6 +12,7 @@ cargo build --release --quiet
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 runs=()
+# Every scene file in pipelines/ (libraries live in subfolders).
 for scene in pipelines/*.toml; do
   name=$(basename "$scene" .toml)
   ./target/release/skinage run "$scene" --out "$out/$name.mcap" >/dev/null

@@ -21,7 +21,7 @@
 //! atlas = "anatomy/atlas.toml"
 //!
 //! [expressions]             # optional (needs [anatomy]): without it the run stops after muscles
-//! library = "expressions.toml"
+//! library = "expressions/library.toml"
 //! run = ["raise_brows", "frown", "smile", "squint"]
 //! frame_rate_hz = 10        # recorded frames per simulated second
 //! settle_s = 0.2            # simulated after each release

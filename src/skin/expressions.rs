@@ -1,6 +1,6 @@
 //! Expressions: timelines of muscle contractions, and their simulation.
 //!
-//! A library file (`pipelines/expressions.toml`) defines each expression:
+//! A library file (`pipelines/expressions/library.toml`) defines each expression:
 //! ```toml
 //! [[expression]]
 //! name = "smile"
