@@ -350,28 +350,83 @@ fn inspect_command(
     Ok(Outcome::Success)
 }
 
-/// Writes `<stage>.obj` for every recorded stage whose output is a mesh. File names come from
-/// the typed stage id, never from strings in the file.
+/// Writes `face.obj` (the recorded face) and, for every expression, one OBJ per recorded frame
+/// (`expressions.<name>.frame<k>.obj`: the face's triangles and UVs at that frame's positions).
+/// File names come from typed stage ids and validated expression names, never from raw strings.
 fn export_meshes(run: &RecordedRun, folder: &Path) -> Result<()> {
-    for record in &run.stages {
+    let Some(face_record) = run.stage(StageId::Face) else {
+        return Ok(());
+    };
+    let face_topic = face_record.canonical_topic();
+    let Some(face_message) = run.messages_on(&face_topic).next() else {
+        return Ok(());
+    };
+    let face = FaceMesh::from_canonical(&face_message.data)
+        .with_context(|| format!("{}: stage `face` output", run.path.display()))?;
+    let write = |name: String, mesh: &FaceMesh, comment: String| -> Result<()> {
+        let file = folder.join(name);
+        record::write_file_atomically(&file, mesh.to_obj_text(&comment).as_bytes())
+            .with_context(|| format!("cannot write {}", file.display()))?;
+        println!("exported {}", file.display());
+        Ok(())
+    };
+    write(
+        "face.obj".into(),
+        &face,
+        format!(
+            "skinage export of stage `face` (output {})",
+            face_record.output
+        ),
+    )?;
+    for record in run
+        .stages
+        .iter()
+        .filter(|r| r.stage == StageId::Expressions)
+    {
+        let name = record.instance.clone().unwrap_or_default();
+        if !name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-')
+            || name.is_empty()
+        {
+            bail!(
+                "{}: expression name {name:?} is not a plain name",
+                run.path.display()
+            );
+        }
         let topic = record.canonical_topic();
         let Some(message) = run.messages_on(&topic).next() else {
             continue;
         };
-        let mesh = match record.stage {
-            StageId::Face => FaceMesh::from_canonical(&message.data)
-                .with_context(|| format!("{}: stage `face` output", run.path.display()))?,
-            StageId::Anatomy | StageId::Muscles | StageId::Expressions => continue,
-        };
-        let file = folder.join(format!("{}.obj", record.stage.as_str()));
-        let comment = format!(
-            "skinage export of stage `{}` (output {})",
-            record.stage.as_str(),
-            record.output
-        );
-        record::write_file_atomically(&file, mesh.to_obj_text(&comment).as_bytes())
-            .with_context(|| format!("cannot write {}", file.display()))?;
-        println!("exported {}", file.display());
+        let output = crate::skin::ExpressionOutput::from_canonical(&message.data)
+            .with_context(|| format!("{}: stage `{}` output", run.path.display(), record.name()))?;
+        for (k, frame) in output.frames.iter().enumerate() {
+            if frame.positions_m.len() != face.vertex_count() {
+                bail!(
+                    "{}: stage `{}` frame {k} has {} vertices, the face {}",
+                    run.path.display(),
+                    record.name(),
+                    frame.positions_m.len(),
+                    face.vertex_count()
+                );
+            }
+            let mut mesh = face.clone();
+            mesh.vertex_positions_m = frame
+                .positions_m
+                .iter()
+                .map(|p| nalgebra::Point3::from(*p))
+                .collect();
+            let comment = format!(
+                "skinage export of `{}` frame {k} at t = {} s",
+                record.name(),
+                frame.time_s
+            );
+            write(
+                format!("expressions.{name}.frame{k:03}.obj"),
+                &mesh,
+                comment,
+            )?;
+        }
     }
     Ok(())
 }

@@ -131,3 +131,44 @@ fn the_implicit_integrator_agrees_with_the_explicit_one_at_large_steps() {
     assert!(errors[1] <= errors[0] * 1.0001, "{errors:?}");
     assert!(errors[0] < 0.02 * motion, "{errors:?} of {motion:e} m");
 }
+
+/// `inspect --export` writes every recorded frame as OBJ; reloaded, a frame has exactly the
+/// recorded positions (the canonical bytes round-trip bit for bit through the run file).
+#[test]
+fn recorded_frames_export_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = quick_scene(dir.path(), "canonical.toml", &["quick_smile"], "");
+    let run = dir.path().join("run.mcap");
+    let output = skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let verify = skinage(&[
+        "inspect",
+        run.to_str().unwrap(),
+        "--verify",
+        "--export",
+        dir.path().join("export").to_str().unwrap(),
+    ]);
+    assert!(verify.status.success(), "{}", stderr(&verify));
+    let products = skinage::pipeline::run_products(&Scene::load(&scene).unwrap()).unwrap();
+    let frame = &products.expressions[0].frames[2];
+    let obj = dir
+        .path()
+        .join("export/expressions.quick_smile.frame002.obj");
+    let (mesh, _) = skinage::mesh::load_obj(
+        &obj,
+        skinage::mesh::LoadOptions {
+            unit: skinage::mesh::LengthUnit::M,
+            scale: 1.0,
+        },
+    )
+    .unwrap();
+    assert_eq!(mesh.vertex_count(), frame.positions_m.len());
+    for (p, q) in mesh.vertex_positions_m.iter().zip(&frame.positions_m) {
+        assert_eq!(p.coords, *q);
+    }
+}

@@ -211,6 +211,12 @@ impl<'a> CanonicalReader<'a> {
         Ok(declared as usize)
     }
 
+    /// `len` bytes of UTF-8 text.
+    pub fn utf8(&mut self, len: usize) -> Result<String, DecodeError> {
+        let bytes = self.take(len)?;
+        String::from_utf8(bytes.to_vec()).map_err(|_| self.error("text is not UTF-8"))
+    }
+
     pub fn point3(&mut self) -> Result<Point3<f64>, DecodeError> {
         Ok(Point3::new(self.f64()?, self.f64()?, self.f64()?))
     }

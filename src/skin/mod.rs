@@ -279,9 +279,65 @@ impl ExpressionOutput {
     }
 }
 
+/// The format tag of an expression's canonical bytes.
+pub const EXPRESSION_FORMAT: &str = "skinage.expression.v1";
+
+impl ExpressionOutput {
+    /// Decodes canonical bytes from an untrusted source (every count checked against the bytes
+    /// left before anything is allocated).
+    pub fn from_canonical(bytes: &[u8]) -> Result<ExpressionOutput, crate::record::DecodeError> {
+        let mut r = crate::record::CanonicalReader::new(bytes, EXPRESSION_FORMAT)?;
+        let name_len = r.count(1)?;
+        let name = r.utf8(name_len)?;
+        let steps = r.u64()?;
+        let stiff_steps = r.u64()?;
+        let smallest_step_s = r.f64()?;
+        let largest_step_s = r.f64()?;
+        let frame_count = r.count(16)?;
+        let mut frames = Vec::with_capacity(frame_count);
+        for _ in 0..frame_count {
+            let time_s = r.f64()?;
+            let kinetic_energy_j = r.f64()?;
+            let vertices = r.count(24)?;
+            let mut positions_m = Vec::with_capacity(vertices);
+            for _ in 0..vertices {
+                positions_m.push(Vector3::new(r.f64()?, r.f64()?, r.f64()?));
+            }
+            let triangles = r.count(24)?;
+            let (mut strain_along, mut strain_across, mut bulge_m) = (
+                Vec::with_capacity(triangles),
+                Vec::with_capacity(triangles),
+                Vec::with_capacity(triangles),
+            );
+            for _ in 0..triangles {
+                strain_along.push(r.f64()?);
+                strain_across.push(r.f64()?);
+                bulge_m.push(r.f64()?);
+            }
+            frames.push(Frame {
+                time_s,
+                positions_m,
+                strain_along,
+                strain_across,
+                bulge_m,
+                kinetic_energy_j,
+            });
+        }
+        r.finish()?;
+        Ok(ExpressionOutput {
+            name,
+            frames,
+            steps,
+            stiff_steps,
+            smallest_step_s,
+            largest_step_s,
+        })
+    }
+}
+
 impl CanonicalEncode for ExpressionOutput {
     fn canonical_bytes(&self) -> Vec<u8> {
-        let mut w = CanonicalWriter::new("skinage.expression.v1");
+        let mut w = CanonicalWriter::new(EXPRESSION_FORMAT);
         w.str(&self.name).u64(self.steps).u64(self.stiff_steps);
         w.f64(self.smallest_step_s).f64(self.largest_step_s);
         w.len(self.frames.len());
