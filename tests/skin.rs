@@ -425,16 +425,10 @@ fn a_stretched_strip_follows_the_two_phase_law_with_its_knee() {
             }
         }
         let mut scratch = model.scratch();
-        model.respond_into(&state.positions_m, &mut scratch);
+        let mut summary = model.respond_into(&state.positions_m, &mut scratch);
         for _ in 0..20000 {
-            let dt = model.stable_step_s(
-                scratch
-                    .responses
-                    .iter()
-                    .map(|r| r.stiffness_pa)
-                    .fold(0.0, f64::max),
-            );
-            model.step(&mut state, &mut scratch, &[], dt);
+            let dt = model.stable_step_s(summary.stiffest_modulus_pa);
+            summary = model.step(&mut state, &mut scratch, &[], dt);
         }
         let reaction: f64 = (0..mesh.vertex_count())
             .filter(|v| v % (nx + 1) == nx)

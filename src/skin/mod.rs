@@ -164,7 +164,7 @@ pub fn simulate_expression(
     };
     let mut output = ExpressionOutput {
         name: expression.name.clone(),
-        frames: vec![record_frame(model, &state, &scratch, 0.0, triangle_count)],
+        frames: vec![record_frame(model, &state, 0.0, triangle_count)],
         steps: 0,
         stiff_steps: 0,
         smallest_step_s: f64::INFINITY,
@@ -232,28 +232,18 @@ pub fn simulate_expression(
                 vertex,
             });
         }
-        output.frames.push(record_frame(
-            model,
-            &state,
-            &scratch,
-            frame_end,
-            triangle_count,
-        ));
+        output
+            .frames
+            .push(record_frame(model, &state, frame_end, triangle_count));
     }
     Ok(output)
 }
 
-fn record_frame(
-    model: &SkinModel,
-    state: &SkinState,
-    scratch: &Scratch,
-    time_s: f64,
-    triangle_count: usize,
-) -> Frame {
+fn record_frame(model: &SkinModel, state: &SkinState, time_s: f64, triangle_count: usize) -> Frame {
     let mut strain_along = vec![0.0; triangle_count];
     let mut strain_across = vec![0.0; triangle_count];
     let mut bulge_m = vec![0.0; triangle_count];
-    for (slot, response) in scratch.responses.iter().enumerate() {
+    for (slot, response) in model.responses(&state.positions_m).iter().enumerate() {
         let t = model.triangle_ids[slot].index();
         strain_along[t] = response.strain_along;
         strain_across[t] = response.strain_across;

@@ -66,7 +66,7 @@ pub struct ModelOptions {
 
 /// A chunk of triangle slots and their rest data, as the force pass hands them out.
 type TriangleChunk<'a> = (
-    &'a mut [TriangleResponse],
+    &'a mut [[Vector3<f64>; 3]],
     (&'a [TriangleRest], &'a [[u32; 3]]),
 );
 
@@ -133,7 +133,9 @@ pub struct StepSummary {
 
 /// Per-triangle scratch, reused every step.
 pub struct Scratch {
-    pub responses: Vec<TriangleResponse>,
+    /// Each triangle's three corner forces, N (only these are kept per step: the full
+    /// responses are formed per recorded frame by [`SkinModel::responses`]).
+    forces_n: Vec<[Vector3<f64>; 3]>,
     /// e^(−Δt/τ_j) for the step `damping_step_s` it was computed for.
     damping_factor: Vec<f64>,
     damping_step_s: f64,
@@ -394,7 +396,7 @@ impl SkinModel {
 
     pub fn scratch(&self) -> Scratch {
         Scratch {
-            responses: vec![TriangleResponse::default(); self.triangle_rest.len()],
+            forces_n: vec![[Vector3::zeros(); 3]; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
             damping_step_s: 0.0,
         }
@@ -412,15 +414,17 @@ impl SkinModel {
                     positions[t[1] as usize],
                     positions[t[2] as usize],
                 ];
-                *o = respond(r, &x);
-                summary.stiffest_modulus_pa = summary.stiffest_modulus_pa.max(o.stiffness_pa);
-                summary.past_knee |= o.past_knee;
+                let response = respond(r, &x);
+                *o = response.forces_n;
+                summary.stiffest_modulus_pa =
+                    summary.stiffest_modulus_pa.max(response.stiffness_pa);
+                summary.past_knee |= response.past_knee;
             }
             summary
         };
         let summaries: Vec<StepSummary> = if self.triangle_rest.len() >= PARALLEL_FROM {
             scratch
-                .responses
+                .forces_n
                 .par_chunks_mut(CHUNK)
                 .zip(
                     self.triangle_rest
@@ -431,7 +435,7 @@ impl SkinModel {
                 .collect()
         } else {
             scratch
-                .responses
+                .forces_n
                 .chunks_mut(CHUNK)
                 .zip(
                     self.triangle_rest
@@ -447,6 +451,24 @@ impl SkinModel {
                 stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
                 past_knee: a.past_knee || b.past_knee,
             })
+    }
+
+    /// Every triangle's full response (strains, stresses, forces) at `positions`, by slot.
+    pub fn responses(&self, positions: &[Vector3<f64>]) -> Vec<TriangleResponse> {
+        self.triangle_rest
+            .iter()
+            .zip(&self.triangle_vertices)
+            .map(|(r, t)| {
+                respond(
+                    r,
+                    &[
+                        positions[t[0] as usize],
+                        positions[t[1] as usize],
+                        positions[t[2] as usize],
+                    ],
+                )
+            })
+            .collect()
     }
 
     /// The explicit stability limit when the stiffest tangent modulus in effect is
@@ -475,7 +497,7 @@ impl SkinModel {
         );
         let mut f = Vector3::zeros();
         for &(slot, corner) in &self.incidence[a..b] {
-            f += scratch.responses[slot as usize].forces_n[corner as usize];
+            f += scratch.forces_n[slot as usize][corner as usize];
         }
         f
     }
