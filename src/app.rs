@@ -1,6 +1,6 @@
 //! One function per subcommand; `main` maps the [`Outcome`] to an exit code.
 
-use crate::cli::{Cli, Command};
+use crate::cli::{Cli, Command, FaceOverride};
 use crate::mesh::FaceMesh;
 use crate::pipeline::{self, StageId, StageRecord};
 use crate::record::{self, RecordError, RecordedRun, VerifyFinding};
@@ -23,27 +23,12 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Run {
             scene,
             face,
-            unit,
-            scale,
-            landmarks,
             out,
             threads,
-        } => run_command(
-            &scene,
-            face,
-            unit.map(Into::into),
-            scale,
-            landmarks,
-            out,
-            threads,
-        ),
-        Command::Overlay {
-            scene,
-            face,
-            unit,
-            landmarks,
-            out,
-        } => overlay_command(&scene, face, unit.map(Into::into), landmarks, out),
+        } => run_command(&load_scene(&scene, face)?, out, threads),
+        Command::Overlay { scene, face, out } => {
+            overlay_command(&scene, &load_scene(&scene, face)?, out)
+        }
         Command::Inspect {
             run,
             json,
@@ -64,22 +49,21 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     builder.build().context("cannot start the worker threads")
 }
 
-fn run_command(
-    scene_path: &Path,
-    face: Option<PathBuf>,
-    unit: Option<crate::mesh::LengthUnit>,
-    scale: Option<f64>,
-    landmarks: Option<PathBuf>,
-    out: Option<PathBuf>,
-    threads: Option<usize>,
-) -> Result<Outcome> {
-    let mut scene = Scene::load(scene_path)?;
-    if let Some(face) = face {
-        scene = scene.with_face(face, unit, scale, landmarks)?;
-    }
+/// The scene file, with its face replaced when the command line names another.
+fn load_scene(path: &Path, face: FaceOverride) -> Result<Scene> {
+    let scene = Scene::load(path)?;
+    Ok(match face.face {
+        Some(mesh) => {
+            scene.with_face(mesh, face.unit.map(Into::into), face.scale, face.landmarks)?
+        }
+        None => scene,
+    })
+}
+
+fn run_command(scene: &Scene, out: Option<PathBuf>, threads: Option<usize>) -> Result<Outcome> {
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scene.name)));
     let pool = thread_pool(threads)?;
-    let products = pool.install(|| pipeline::run_products(&scene))?;
+    let products = pool.install(|| pipeline::run_products(scene))?;
     let log = &products.log;
     record::write_run(&out, log)?;
     let pictures = write_expression_pictures(&products, scene.face.texture_path.as_deref(), &out)?;
@@ -169,17 +153,7 @@ fn write_expression_pictures(
     Ok(written)
 }
 
-fn overlay_command(
-    scene_path: &Path,
-    face: Option<PathBuf>,
-    unit: Option<crate::mesh::LengthUnit>,
-    landmarks: Option<PathBuf>,
-    out: Option<PathBuf>,
-) -> Result<Outcome> {
-    let mut scene = Scene::load(scene_path)?;
-    if let Some(face) = face {
-        scene = scene.with_face(face, unit, None, landmarks)?;
-    }
+fn overlay_command(scene_path: &Path, scene: &Scene, out: Option<PathBuf>) -> Result<Outcome> {
     if scene.atlas_path.is_none() {
         bail!(
             "{}: the scene has no [anatomy] section, so there are no muscles to draw",
@@ -188,7 +162,10 @@ fn overlay_command(
     }
     let out =
         out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-muscles.png", scene.name)));
-    let products = pipeline::run_products(&scene)?;
+    // The overlay needs the stages up to `muscles`, not the expressions after them.
+    let mut until_muscles = scene.clone();
+    until_muscles.expressions = None;
+    let products = pipeline::run_products(&until_muscles)?;
     let muscles = products.muscles.context("the muscles stage did not run")?;
     let texture = scene
         .face

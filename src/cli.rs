@@ -1,7 +1,7 @@
 //! Command-line types (clap). Dispatch lives in [`crate::app`].
 
 use crate::mesh::LengthUnit;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
@@ -32,24 +32,31 @@ impl From<UnitArg> for LengthUnit {
     }
 }
 
+/// Another face for a scene (its texture is dropped: it belongs to another UV layout).
+#[derive(Debug, Args)]
+pub struct FaceOverride {
+    /// Replace the scene's face mesh.
+    #[arg(long)]
+    pub face: Option<PathBuf>,
+    /// Length unit of the --face file (default: the scene's).
+    #[arg(long, value_enum, requires = "face")]
+    pub unit: Option<UnitArg>,
+    /// Extra scale of the --face file (default: the scene's).
+    #[arg(long, requires = "face")]
+    pub scale: Option<f64>,
+    /// Landmark file of the --face mesh (default: <face stem>.landmarks.toml beside it).
+    #[arg(long, requires = "face")]
+    pub landmarks: Option<PathBuf>,
+}
+
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run a scene through every stage and write one self-contained .mcap.
     Run {
         /// Scene file (TOML), e.g. pipelines/default.toml.
         scene: PathBuf,
-        /// Replace the scene's face mesh (its texture is dropped: it belongs to another UV layout).
-        #[arg(long)]
-        face: Option<PathBuf>,
-        /// Length unit of the --face file (default: the scene's).
-        #[arg(long, value_enum, requires = "face")]
-        unit: Option<UnitArg>,
-        /// Extra scale of the --face file (default: the scene's).
-        #[arg(long, requires = "face")]
-        scale: Option<f64>,
-        /// Landmark file of the --face mesh (default: <face stem>.landmarks.toml beside it).
-        #[arg(long, requires = "face")]
-        landmarks: Option<PathBuf>,
+        #[command(flatten)]
+        face: FaceOverride,
         /// Output run file (default: out/<scene name>.mcap).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -61,15 +68,8 @@ pub enum Command {
     Overlay {
         /// Scene file (TOML) with an `[anatomy]` section.
         scene: PathBuf,
-        /// Replace the scene's face mesh (as for `run`).
-        #[arg(long)]
-        face: Option<PathBuf>,
-        /// Length unit of the --face file (default: the scene's).
-        #[arg(long, value_enum, requires = "face")]
-        unit: Option<UnitArg>,
-        /// Landmark file of the --face mesh (default: <face stem>.landmarks.toml beside it).
-        #[arg(long, requires = "face")]
-        landmarks: Option<PathBuf>,
+        #[command(flatten)]
+        face: FaceOverride,
         /// Output PNG (default: out/<scene name>-muscles.png).
         #[arg(long)]
         out: Option<PathBuf>,

@@ -45,78 +45,109 @@ pub fn render_muscle_overlay(
     let corners: Vec<[Point3<f64>; 3]> = (0..mesh.triangle_count())
         .map(|t| mesh.triangle_points(crate::mesh::TriangleId(t as u32)))
         .collect();
-    let (lo, hi) = muscle_bounds(muscles).unwrap_or_else(|| mesh.bounds_m());
-    let mut out = RgbImage::new((panel_width * views.len()) as u32, panel_height as u32);
-    for (k, view) in views.iter().enumerate() {
-        let camera = Camera::framing(lo, hi, view.yaw_deg, panel_width, panel_height, 0.92)
-            .scaled(SUPERSAMPLE);
-        let light = camera.toward_viewer();
-        let mut canvas = Canvas::new(
-            panel_width * SUPERSAMPLE,
-            panel_height * SUPERSAMPLE,
-            [0.02, 0.02, 0.03],
-        );
-        canvas.draw_triangles(&camera, &corners, |f| {
-            let t = f.triangle;
-            let [a, b, c] = mesh.triangle_vertices[t];
-            let w = f.weights;
-            let base = match texture {
-                Some(texture) => {
-                    let uv = mesh.corner_texcoords[t];
-                    texture.sample(nalgebra::Point2::from(
-                        uv[0].coords * w[0] + uv[1].coords * w[1] + uv[2].coords * w[2],
-                    ))
-                }
-                None => SKIN_WITHOUT_TEXTURE,
-            };
-            let n =
-                (normals[a.index()] * w[0] + normals[b.index()] * w[1] + normals[c.index()] * w[2])
+    let bounds = muscle_bounds(muscles).unwrap_or_else(|| mesh.bounds_m());
+    let (lo, hi) = bounds;
+    render_panels(
+        views,
+        bounds,
+        panel_width,
+        panel_height,
+        |canvas, camera| {
+            let light = camera.toward_viewer();
+            canvas.draw_triangles(camera, &corners, |f| {
+                let t = f.triangle;
+                let [a, b, c] = mesh.triangle_vertices[t];
+                let w = f.weights;
+                let base = skin_colour(mesh, texture, t, w);
+                let n = (normals[a.index()] * w[0]
+                    + normals[b.index()] * w[1]
+                    + normals[c.index()] * w[2])
                     .try_normalize(0.0)
                     .unwrap_or(light);
-            let lambert = (0.25 + 0.75 * n.dot(&light).max(0.0)) as f32;
-            let mut colour = base;
-            let mut tint_weight = 0.0f32;
-            let mut tint_colour = [0.0f32; 3];
-            for (vertex, weight) in [a, b, c].iter().zip(w) {
-                if let Some(m) = tint[vertex.index()] {
-                    tint_weight += weight as f32;
-                    for i in 0..3 {
-                        tint_colour[i] += m[i] * weight as f32;
+                let lambert = (0.25 + 0.75 * n.dot(&light).max(0.0)) as f32;
+                let mut colour = base;
+                let mut tint_weight = 0.0f32;
+                let mut tint_colour = [0.0f32; 3];
+                for (vertex, weight) in [a, b, c].iter().zip(w) {
+                    if let Some(m) = tint[vertex.index()] {
+                        tint_weight += weight as f32;
+                        for i in 0..3 {
+                            tint_colour[i] += m[i] * weight as f32;
+                        }
                     }
                 }
-            }
-            if tint_weight > 0.0 {
-                for i in 0..3 {
-                    let m = tint_colour[i] / tint_weight;
-                    colour[i] = colour[i] * (1.0 - TINT * tint_weight) + m * TINT * tint_weight;
+                if tint_weight > 0.0 {
+                    for i in 0..3 {
+                        let m = tint_colour[i] / tint_weight;
+                        colour[i] = colour[i] * (1.0 - TINT * tint_weight) + m * TINT * tint_weight;
+                    }
                 }
+                colour.map(|c| c * lambert)
+            });
+            for m in &muscles.muscles {
+                let segments = patch_iso_segments(&m.patch, 7, 24);
+                let visible: Vec<[Point3<f64>; 2]> = segments
+                    .into_iter()
+                    .filter(|[p, _]| normals_face_viewer(p, camera, lo, hi))
+                    .collect();
+                let c = rgb(m.id.index());
+                canvas.draw_segments(
+                    camera,
+                    &visible,
+                    c.map(|x| x * 0.8),
+                    1.0 * SUPERSAMPLE as f64,
+                );
             }
-            colour.map(|c| c * lambert)
-        });
-        for m in &muscles.muscles {
-            let segments = patch_iso_segments(&m.patch, 7, 24);
-            let visible: Vec<[Point3<f64>; 2]> = segments
-                .into_iter()
-                .filter(|[p, _]| normals_face_viewer(p, &camera, lo, hi))
-                .collect();
-            let c = rgb(m.id.index());
-            canvas.draw_segments(
-                &camera,
-                &visible,
-                c.map(|x| x * 0.8),
-                1.0 * SUPERSAMPLE as f64,
-            );
-        }
-        let panel = canvas.downsample(SUPERSAMPLE);
-        image::imageops::replace(&mut out, &panel, (k * panel_width) as i64, 0);
-    }
-    out
+        },
+    )
 }
 
 /// Lines on the far side of the head would show through it: keep those in front of its centre.
 fn normals_face_viewer(p: &Point3<f64>, camera: &Camera, lo: Point3<f64>, hi: Point3<f64>) -> bool {
     let centre = Point3::from((lo.coords + hi.coords) / 2.0);
     (p - centre).dot(&camera.toward_viewer()) > 0.0
+}
+
+/// Draws one panel per view side by side: `draw` fills each panel's supersampled canvas.
+fn render_panels(
+    views: &[OverlayView],
+    (lo, hi): (Point3<f64>, Point3<f64>),
+    panel_width: usize,
+    panel_height: usize,
+    mut draw: impl FnMut(&mut Canvas, &Camera),
+) -> RgbImage {
+    let mut out = RgbImage::new((panel_width * views.len()) as u32, panel_height as u32);
+    for (k, view) in views.iter().enumerate() {
+        let camera = Camera::framing(lo, hi, view.yaw_deg, panel_width, panel_height, 0.92)
+            .scaled(SUPERSAMPLE);
+        let mut canvas = Canvas::new(
+            panel_width * SUPERSAMPLE,
+            panel_height * SUPERSAMPLE,
+            [0.02, 0.02, 0.03],
+        );
+        draw(&mut canvas, &camera);
+        let panel = canvas.downsample(SUPERSAMPLE);
+        image::imageops::replace(&mut out, &panel, (k * panel_width) as i64, 0);
+    }
+    out
+}
+
+/// The skin's colour at barycentric weights `w` of a triangle: its texture, or a plain tone.
+fn skin_colour(
+    mesh: &FaceMesh,
+    texture: Option<&Texture>,
+    triangle: usize,
+    w: [f64; 3],
+) -> [f32; 3] {
+    match texture {
+        Some(texture) => {
+            let uv = mesh.corner_texcoords[triangle];
+            texture.sample(nalgebra::Point2::from(
+                uv[0].coords * w[0] + uv[1].coords * w[1] + uv[2].coords * w[2],
+            ))
+        }
+        None => SKIN_WITHOUT_TEXTURE,
+    }
 }
 
 /// The region worth framing: the muscles' control points, grown by 35 % on every side.
@@ -161,46 +192,32 @@ pub fn render_scalar_field(
         .iter()
         .map(|t| t.map(|v| positions_m[v.index()]))
         .collect();
-    let (lo, hi) = muscle_bounds(frame_from).unwrap_or_else(|| mesh.bounds_m());
+    let bounds = muscle_bounds(frame_from).unwrap_or_else(|| mesh.bounds_m());
     let views = [OverlayView { yaw_deg: 0.0 }, OverlayView { yaw_deg: 35.0 }];
-    let mut out = RgbImage::new((panel_width * views.len()) as u32, panel_height as u32);
-    for (k, view) in views.iter().enumerate() {
-        let camera = Camera::framing(lo, hi, view.yaw_deg, panel_width, panel_height, 0.92)
-            .scaled(SUPERSAMPLE);
-        let light = camera.toward_viewer();
-        let mut canvas = Canvas::new(
-            panel_width * SUPERSAMPLE,
-            panel_height * SUPERSAMPLE,
-            [0.02, 0.02, 0.03],
-        );
-        canvas.draw_triangles(&camera, &corners, |f| {
-            let [a, b, c] = corners[f.triangle];
-            let n = (b - a).cross(&(c - a)).try_normalize(0.0).unwrap_or(light);
-            let lambert = (0.3 + 0.7 * n.dot(&light).abs()) as f32;
-            let t = (per_triangle[f.triangle] - range.0) / (range.1 - range.0);
-            let c = crate::record::foxglove::viridis(t);
-            let field = [c.r, c.g, c.b];
-            let colour = match style {
-                FieldStyle::Everywhere => field,
-                FieldStyle::OverSkin => {
-                    let skin = match texture {
-                        Some(texture) => {
-                            let uv = mesh.corner_texcoords[f.triangle];
-                            let w = f.weights;
-                            texture.sample(nalgebra::Point2::from(
-                                uv[0].coords * w[0] + uv[1].coords * w[1] + uv[2].coords * w[2],
-                            ))
-                        }
-                        None => SKIN_WITHOUT_TEXTURE,
-                    };
-                    let alpha = (3.0 * t).clamp(0.0, 1.0) as f32;
-                    std::array::from_fn(|k| skin[k] * (1.0 - alpha) + field[k] * alpha)
-                }
-            };
-            colour.map(|x| x * lambert)
-        });
-        let panel = canvas.downsample(SUPERSAMPLE);
-        image::imageops::replace(&mut out, &panel, (k * panel_width) as i64, 0);
-    }
-    out
+    render_panels(
+        &views,
+        bounds,
+        panel_width,
+        panel_height,
+        |canvas, camera| {
+            let light = camera.toward_viewer();
+            canvas.draw_triangles(camera, &corners, |f| {
+                let [a, b, c] = corners[f.triangle];
+                let n = (b - a).cross(&(c - a)).try_normalize(0.0).unwrap_or(light);
+                let lambert = (0.3 + 0.7 * n.dot(&light).abs()) as f32;
+                let t = (per_triangle[f.triangle] - range.0) / (range.1 - range.0);
+                let c = crate::record::foxglove::viridis(t);
+                let field = [c.r, c.g, c.b];
+                let colour = match style {
+                    FieldStyle::Everywhere => field,
+                    FieldStyle::OverSkin => {
+                        let skin = skin_colour(mesh, texture, f.triangle, f.weights);
+                        let alpha = (3.0 * t).clamp(0.0, 1.0) as f32;
+                        std::array::from_fn(|k| skin[k] * (1.0 - alpha) + field[k] * alpha)
+                    }
+                };
+                colour.map(|x| x * lambert)
+            });
+        },
+    )
 }
