@@ -4,13 +4,15 @@
 //! Simulation*, as a staged, recorded pipeline.
 //!
 //! ```text
-//!  scene.toml ──► Scene ──► [face] ──► [anatomy] ──► [muscles] ──► [skin] ──► [plasticity] ──► [render]
-//!                  │         FaceMesh    key points    patches,      strains,    permanent       textures,
-//!                  │         (metres)    (metres)      ties          bulges      wrinkle depth   PNG images
+//!  scene.toml ──► Scene ──► [face] ──► [anatomy] ──► [muscles] ──► [expressions] ──► [plasticity] ──► [render]
+//!                  │         FaceMesh    key points    patches,      frames: strains,   permanent       textures,
+//!                  │         (metres)    (metres)      ties          bulges (per expr.) wrinkle depth   PNG images
 //!                  └──────────────► every stage's record ──► one .mcap per run
 //! ```
-//! Built so far: `face`. Each stage is a function from typed inputs to a typed output; the runner
-//! ([`pipeline::run`]) calls them in a fixed order and passes their data explicitly.
+//! Built so far: `face` ([`mesh`]), `anatomy` ([`anatomy`]), `muscles` ([`muscles`]) and
+//! `expressions` ([`skin`], one record per expression). Each stage is a function from typed
+//! inputs to a typed output; the runner ([`pipeline::run`]) calls them in a fixed order and
+//! passes their data explicitly. Pictures come from [`render`], the run file from [`record`].
 //!
 //! ## The hash contract
 //! - A stage's **output hash** is the SHA-256 of its output's canonical bytes
