@@ -44,7 +44,7 @@ pub struct FaceOverride {
     /// Extra scale of the --face file (default: the scene's).
     #[arg(long, requires = "face")]
     pub scale: Option<f64>,
-    /// Landmark file of the --face mesh (default: <face stem>.landmarks.toml beside it).
+    /// Landmark file of the --face mesh (default: FACE.landmarks.toml beside the mesh).
     #[arg(long, requires = "face")]
     pub landmarks: Option<PathBuf>,
 }
@@ -57,7 +57,7 @@ pub enum Command {
         scene: PathBuf,
         #[command(flatten)]
         face: FaceOverride,
-        /// Output run file (default: out/<scene name>.mcap).
+        /// Output run file (default: out/NAME.mcap, NAME the scene's name).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: all cores). Results do not depend on it.
@@ -70,7 +70,7 @@ pub enum Command {
         scene: PathBuf,
         #[command(flatten)]
         face: FaceOverride,
-        /// Output PNG (default: out/<scene name>-muscles.png).
+        /// Output PNG (default: out/NAME-muscles.png, NAME the scene's name).
         #[arg(long)]
         out: Option<PathBuf>,
     },

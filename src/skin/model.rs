@@ -101,8 +101,6 @@ pub struct SkinModel {
     /// The stable step with every triangle in its soft phase, and the springs' limit, s.
     soft_step_s: f64,
     spring_step_s: f64,
-    /// The largest low-strain modulus: a stiffness above it means a triangle is past its knee.
-    largest_e1_pa: f64,
     /// Vertices whose mass selective mass scaling raised, and the mass added (fraction of the
     /// physical total).
     pub mass_scaled_vertices: usize,
@@ -353,14 +351,12 @@ impl SkinModel {
                 .filter(|(k, m)| **m > 0.0 && **k > 0.0)
                 .map(|(k, m)| 2.0 / (k / m).sqrt())
                 .fold(f64::INFINITY, f64::min);
-        let largest_e1_pa = triangle_rest.iter().map(|r| r.e1_pa).fold(0.0, f64::max);
         SkinModel {
             mass_scaled_vertices,
             added_mass_fraction,
             membrane_step_scale,
             soft_step_s,
             spring_step_s,
-            largest_e1_pa,
             rest_positions_m,
             triangle_vertices,
             triangle_ids,
@@ -483,10 +479,6 @@ impl SkinModel {
         self.soft_step_s.min(stiff).min(self.spring_step_s)
     }
 
-    /// Whether a stiffness reported by [`Self::stiffest_modulus_pa`] means the stiff phase.
-    pub fn is_stiff(&self, modulus_pa: f64) -> bool {
-        modulus_pa > self.largest_e1_pa * (1.0 + 1e-9)
-    }
 
     /// The internal (membrane) force on vertex j from the responses in `scratch`, N.
     #[inline]
