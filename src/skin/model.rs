@@ -479,7 +479,6 @@ impl SkinModel {
         self.soft_step_s.min(stiff).min(self.spring_step_s)
     }
 
-
     /// The internal (membrane) force on vertex j from the responses in `scratch`, N.
     #[inline]
     pub fn internal_force(&self, j: usize, scratch: &Scratch) -> Vector3<f64> {
