@@ -418,7 +418,13 @@ impl SkinModel {
             }
             summary
         };
-        let summaries: Vec<StepSummary> = if self.triangle_rest.len() >= PARALLEL_FROM {
+        // Max and logical or are exact and order-free, so reducing in any order is deterministic
+        // (and allocates nothing per step).
+        let combine = |a: StepSummary, b: StepSummary| StepSummary {
+            stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
+            past_knee: a.past_knee || b.past_knee,
+        };
+        if self.triangle_rest.len() >= PARALLEL_FROM {
             scratch
                 .forces_n
                 .par_chunks_mut(CHUNK)
@@ -428,7 +434,7 @@ impl SkinModel {
                         .zip(self.triangle_vertices.par_chunks(CHUNK)),
                 )
                 .map(fill)
-                .collect()
+                .reduce(StepSummary::default, combine)
         } else {
             scratch
                 .forces_n
@@ -439,14 +445,8 @@ impl SkinModel {
                         .zip(self.triangle_vertices.chunks(CHUNK)),
                 )
                 .map(fill)
-                .collect()
-        };
-        summaries
-            .into_iter()
-            .fold(StepSummary::default(), |a, b| StepSummary {
-                stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
-                past_knee: a.past_knee || b.past_knee,
-            })
+                .fold(StepSummary::default(), combine)
+        }
     }
 
     /// Every triangle's full response (strains, stresses, forces) at `positions`, by slot.
