@@ -178,6 +178,14 @@ impl FaceMesh {
         self.triangle_vertices.len()
     }
 
+    /// The triangles as plain vertex indices (for viewers).
+    pub fn triangle_indices(&self) -> Vec<[u32; 3]> {
+        self.triangle_vertices
+            .iter()
+            .map(|t| t.map(|v| v.0))
+            .collect()
+    }
+
     /// Positions of a triangle's corners, metres.
     pub fn triangle_points(&self, triangle: TriangleId) -> [Point3<f64>; 3] {
         let [a, b, c] = self.triangle_vertices[triangle.index()];

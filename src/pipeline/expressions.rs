@@ -50,18 +50,13 @@ fn vertex_average(mesh: &FaceMesh, per_triangle: &[f64]) -> Vec<f64> {
 }
 
 fn frame_view(
-    mesh: &FaceMesh,
+    triangle_indices: &[[u32; 3]],
     topic: String,
     time_s: f64,
     positions: &[Point3<f64>],
     colors: Vec<foxglove::Color>,
     what: &str,
 ) -> ViewMessage {
-    let triangle_indices: Vec<[u32; 3]> = mesh
-        .triangle_vertices
-        .iter()
-        .map(|t| t.map(|v| v.0))
-        .collect();
     let time_ns = (time_s * 1e9).round() as u64;
     let metadata = [
         ("colour", what.to_owned()),
@@ -76,7 +71,7 @@ fn frame_view(
             frame_id: "face",
             time_ns,
             vertex_positions_m: positions,
-            triangle_indices: &triangle_indices,
+            triangle_indices,
             vertex_colors: &colors,
             metadata: &metadata,
         }),
@@ -152,34 +147,47 @@ pub(super) fn run_expression_stage(
             peak_bulge.iter().filter(|&&d| d > 1e-6).count() as u64,
         ),
     ]);
+    // Two views per frame: the bulge heights and the strain across the wrinkle lines, each
+    // averaged from triangles to vertices and colour-mapped.
+    type Field = (
+        &'static str,
+        fn(&skin::Frame) -> &[f64],
+        fn(f64) -> f64,
+        &'static str,
+    );
+    let fields: [Field; 2] = [
+        (
+            "bulge",
+            |f| &f.bulge_m,
+            |d| d / BULGE_COLOUR_FULL_M,
+            "expressive bulge height, 0 to 0.5 mm (viridis)",
+        ),
+        (
+            "strain",
+            |f| &f.strain_across,
+            |e| 0.5 + 0.5 * e / STRAIN_COLOUR_FULL,
+            "strain across the wrinkle line, -0.2 to +0.2 (viridis)",
+        ),
+    ];
+    let triangle_indices = mesh.triangle_indices();
     let mut views = Vec::new();
     for frame in &output.frames {
         let positions: Vec<Point3<f64>> =
             frame.positions_m.iter().map(|p| Point3::from(*p)).collect();
-        let bulge = vertex_average(mesh, &frame.bulge_m);
-        views.push(frame_view(
-            mesh,
-            format!("/expressions/{}/bulge", expression.name),
-            frame.time_s,
-            &positions,
-            bulge
-                .iter()
-                .map(|d| foxglove::viridis(d / BULGE_COLOUR_FULL_M))
-                .collect(),
-            "expressive bulge height, 0 to 0.5 mm (viridis)",
-        ));
-        let strain = vertex_average(mesh, &frame.strain_across);
-        views.push(frame_view(
-            mesh,
-            format!("/expressions/{}/strain", expression.name),
-            frame.time_s,
-            &positions,
-            strain
-                .iter()
-                .map(|e| foxglove::viridis(0.5 + 0.5 * e / STRAIN_COLOUR_FULL))
-                .collect(),
-            "strain across the wrinkle line, -0.2 to +0.2 (viridis)",
-        ));
+        for (name, values, to_unit, what) in fields {
+            let per_vertex = vertex_average(mesh, values(frame));
+            views.push(frame_view(
+                &triangle_indices,
+                format!("/expressions/{}/{name}", expression.name),
+                frame.time_s,
+                &positions,
+                per_vertex
+                    .iter()
+                    .map(|&v| foxglove::viridis(to_unit(v)))
+                    .collect(),
+                what,
+            ));
+        }
     }
     Ok(StageResult {
         output,

@@ -116,11 +116,7 @@ fn mesh_view(mesh: &FaceMesh) -> ViewMessage {
         .iter()
         .map(|a| foxglove::viridis((a - lo) / span))
         .collect();
-    let triangle_indices: Vec<[u32; 3]> = mesh
-        .triangle_vertices
-        .iter()
-        .map(|t| t.map(|v| v.0))
-        .collect();
+    let triangle_indices = mesh.triangle_indices();
     let metadata = [
         ("colour", "vertex area share (viridis)".to_owned()),
         ("colour_min_mm2", format!("{lo:.6}")),

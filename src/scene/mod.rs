@@ -414,24 +414,30 @@ fn expression_plan(
         }
         expressions.push(e.clone());
     }
-    let frame_rate_hz = raw.frame_rate_hz.unwrap_or(10.0);
-    if !(frame_rate_hz.is_finite() && (0.5..=1000.0).contains(&frame_rate_hz)) {
-        return Err(SceneError::OutOfRange {
-            path: path.to_owned(),
-            key: "expressions.frame_rate_hz",
-            value: frame_rate_hz.to_string(),
-            expected: "a rate from 0.5 to 1000 frames per second",
-        });
-    }
-    let settle_s = raw.settle_s.unwrap_or(0.2);
-    if !(settle_s.is_finite() && (0.0..=60.0).contains(&settle_s)) {
-        return Err(SceneError::OutOfRange {
-            path: path.to_owned(),
-            key: "expressions.settle_s",
-            value: settle_s.to_string(),
-            expected: "0 to 60 seconds",
-        });
-    }
+    let number = |key, value: f64, valid: &dyn Fn(f64) -> bool, expected| {
+        if value.is_finite() && valid(value) {
+            Ok(value)
+        } else {
+            Err(SceneError::OutOfRange {
+                path: path.to_owned(),
+                key,
+                value: value.to_string(),
+                expected,
+            })
+        }
+    };
+    let frame_rate_hz = number(
+        "expressions.frame_rate_hz",
+        raw.frame_rate_hz.unwrap_or(10.0),
+        &|v| (0.5..=1000.0).contains(&v),
+        "a rate from 0.5 to 1000 frames per second",
+    )?;
+    let settle_s = number(
+        "expressions.settle_s",
+        raw.settle_s.unwrap_or(0.2),
+        &|v| (0.0..=60.0).contains(&v),
+        "0 to 60 seconds",
+    )?;
     let settings = SimulationSettings {
         frame_rate_hz,
         settle_s,
@@ -444,42 +450,29 @@ fn expression_plan(
             RawMassModel::Lumped => MassModel::Lumped,
         },
         max_steps: raw.max_steps.unwrap_or(5_000_000),
-        active_margin_m: {
-            let mm = raw.active_margin_mm.unwrap_or(25.0);
-            if !(mm.is_finite() && mm > 0.0) {
-                return Err(SceneError::OutOfRange {
-                    path: path.to_owned(),
-                    key: "expressions.active_margin_mm",
-                    value: mm.to_string(),
-                    expected: "a distance above 0 (use a large one to simulate the whole face)",
-                });
-            }
-            mm * 1e-3
-        },
-        min_step_s: {
-            let us = raw.min_step_us.unwrap_or(0.0);
-            if !(us.is_finite() && (0.0..=1000.0).contains(&us)) {
-                return Err(SceneError::OutOfRange {
-                    path: path.to_owned(),
-                    key: "expressions.min_step_us",
-                    value: us.to_string(),
-                    expected: "0 (no mass scaling) to 1000 µs",
-                });
-            }
-            us * 1e-6
-        },
+        active_margin_m: 1e-3
+            * number(
+                "expressions.active_margin_mm",
+                raw.active_margin_mm.unwrap_or(25.0),
+                &|v| v > 0.0,
+                "a distance above 0 (use a large one to simulate the whole face)",
+            )?,
+        min_step_s: 1e-6
+            * number(
+                "expressions.min_step_us",
+                raw.min_step_us.unwrap_or(0.0),
+                &|v| (0.0..=1000.0).contains(&v),
+                "0 (no mass scaling) to 1000 µs",
+            )?,
         integrator: match raw.integrator.unwrap_or(RawIntegrator::Explicit) {
             RawIntegrator::Explicit => Integrator::Explicit,
             RawIntegrator::Implicit => {
-                let step_ms = raw.implicit_step_ms.unwrap_or(2.0);
-                if !(step_ms.is_finite() && step_ms > 0.0 && step_ms <= 100.0) {
-                    return Err(SceneError::OutOfRange {
-                        path: path.to_owned(),
-                        key: "expressions.implicit_step_ms",
-                        value: step_ms.to_string(),
-                        expected: "a step above 0 and at most 100 ms",
-                    });
-                }
+                let step_ms = number(
+                    "expressions.implicit_step_ms",
+                    raw.implicit_step_ms.unwrap_or(2.0),
+                    &|v| v > 0.0 && v <= 100.0,
+                    "a step above 0 and at most 100 ms",
+                )?;
                 Integrator::Implicit {
                     step_s: step_ms * 1e-3,
                 }

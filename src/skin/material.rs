@@ -67,15 +67,6 @@ impl Material {
         s.copysign(strain)
     }
 
-    /// The law's slope at `strain`, Pa.
-    pub fn tangent_modulus_pa(&self, strain: f64) -> f64 {
-        if strain.abs() <= self.transition_strain {
-            self.e1_pa
-        } else {
-            self.e2_pa
-        }
-    }
-
     fn check(&self, region: Region) -> Result<(), String> {
         let positive = [
             ("dermis_thickness_mm", self.dermis_thickness_m),

@@ -86,7 +86,6 @@ pub struct SkinModel {
     internal_mass_kg: Vec<f64>,
     external_mass_kg: Vec<f64>,
     spring_stiffness_n_per_m: Vec<f64>,
-    spring_rest_m: Vec<f64>,
     /// Tie target at c = 0 (B) and its attachment (A); muscle index or `u16::MAX` for an anchor.
     target_rest: Vec<Vector3<f64>>,
     target_root: Vec<Vector3<f64>>,
@@ -281,7 +280,6 @@ impl SkinModel {
         let external_mass_kg = lumped_mass_kg.clone();
 
         let mut spring_stiffness_n_per_m = vec![0.0; vertex_count];
-        let mut spring_rest_m = vec![0.0; vertex_count];
         let mut target_rest = vec![Vector3::zeros(); vertex_count];
         let mut target_root = vec![Vector3::zeros(); vertex_count];
         let mut target_muscle = vec![u16::MAX; vertex_count];
@@ -308,7 +306,6 @@ impl SkinModel {
             target_rest[j] = rest_target + offset;
             target_root[j] = root + offset;
             target_muscle[j] = muscle;
-            spring_rest_m[j] = offset.norm();
         }
         let mass_ratio = match mass_model {
             MassModel::Lumped => 1.0,
@@ -369,7 +366,6 @@ impl SkinModel {
             internal_mass_kg,
             external_mass_kg,
             spring_stiffness_n_per_m,
-            spring_rest_m,
             target_rest,
             target_root,
             target_muscle,
@@ -591,11 +587,6 @@ impl SkinModel {
         let axis = self.tie_axis[j];
         let along = axis * d.dot(&axis);
         (along + (d - along) * SHEAR_TO_NORMAL) * self.spring_stiffness_n_per_m[j]
-    }
-
-    /// The length of vertex j's tie at rest, m.
-    pub fn tie_rest_length_m(&self, j: usize) -> f64 {
-        self.spring_rest_m[j]
     }
 
     /// A diagonal estimate of each vertex's stiffness, N/m (spring + E1·h·A/altitude² of the
