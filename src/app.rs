@@ -66,7 +66,13 @@ fn run_command(scene: &Scene, out: Option<PathBuf>, threads: Option<usize>) -> R
     let products = pool.install(|| pipeline::run_products(scene))?;
     let log = &products.log;
     record::write_run(&out, log)?;
-    let pictures = write_expression_pictures(&products, scene.face.texture_path.as_deref(), &out)?;
+    let mut pictures =
+        write_expression_pictures(&products, scene.face.texture_path.as_deref(), &out)?;
+    pictures.extend(write_depth_pictures(
+        &products,
+        scene.face.texture_path.as_deref(),
+        &out,
+    )?);
     for stage in &log.stages {
         print_stage_line(&stage.record);
         for warning in &stage.record.warnings {
@@ -93,17 +99,8 @@ fn write_expression_pictures(
     if products.expressions.is_empty() {
         return Ok(Vec::new());
     }
-    let texture = texture_path
-        .map(|path| {
-            render::Texture::load(path)
-                .with_context(|| format!("{}: cannot decode the texture", path.display()))
-        })
-        .transpose()?;
-    let stem = out
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let folder = out.parent().unwrap_or(Path::new("."));
+    let texture = load_texture(texture_path)?;
+    let (folder, stem) = beside(out);
     let mut written = Vec::new();
     for expression in &products.expressions {
         let Some(peak) = expression.frames.iter().max_by(|a, b| {
@@ -153,6 +150,56 @@ fn write_expression_pictures(
     Ok(written)
 }
 
+/// For each target age, the permanent wrinkle depth (0–0.2 mm over the skin) on the face at
+/// rest, as `<stem>-depth-<age>.png` beside the run.
+fn write_depth_pictures(
+    products: &pipeline::RunProducts,
+    texture_path: Option<&Path>,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
+    let (Some(muscles), Some(plasticity)) = (&products.muscles, &products.plasticity) else {
+        return Ok(Vec::new());
+    };
+    let texture = load_texture(texture_path)?;
+    let (folder, stem) = beside(out);
+    let mut written = Vec::new();
+    for age in &plasticity.ages {
+        let image = render::render_scalar_field(
+            &products.face,
+            texture.as_ref(),
+            &products.face.vertex_positions_m,
+            &age.depth_m,
+            (0.0, pipeline::DEPTH_COLOUR_FULL_M),
+            render::FieldStyle::OverSkin,
+            muscles,
+            480,
+            540,
+        );
+        let path = folder.join(format!("{stem}-depth-{}.png", age.age_years));
+        render::write_png(&path, &image)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+fn load_texture(path: Option<&Path>) -> Result<Option<render::Texture>> {
+    path.map(|path| {
+        render::Texture::load(path)
+            .with_context(|| format!("{}: cannot decode the texture", path.display()))
+    })
+    .transpose()
+}
+
+/// The folder of `out` and its file stem: where pictures of a run go, and their prefix.
+fn beside(out: &Path) -> (&Path, String) {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    (out.parent().unwrap_or(Path::new(".")), stem)
+}
+
 fn overlay_command(scene_path: &Path, scene: &Scene, out: Option<PathBuf>) -> Result<Outcome> {
     if scene.atlas_path.is_none() {
         bail!(
@@ -165,17 +212,10 @@ fn overlay_command(scene_path: &Path, scene: &Scene, out: Option<PathBuf>) -> Re
     // The overlay needs the stages up to `muscles`, not the expressions after them.
     let mut until_muscles = scene.clone();
     until_muscles.expressions = None;
+    until_muscles.aging = None;
     let products = pipeline::run_products(&until_muscles)?;
     let muscles = products.muscles.context("the muscles stage did not run")?;
-    let texture = scene
-        .face
-        .texture_path
-        .as_deref()
-        .map(|path| {
-            render::Texture::load(path)
-                .with_context(|| format!("{}: cannot decode the texture", path.display()))
-        })
-        .transpose()?;
+    let texture = load_texture(scene.face.texture_path.as_deref())?;
     let views = [
         render::OverlayView { yaw_deg: 0.0 },
         render::OverlayView { yaw_deg: 35.0 },

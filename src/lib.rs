@@ -9,8 +9,8 @@
 //!                  │         (metres)    (metres)      ties          bulges (per expr.) wrinkle depth   PNG images
 //!                  └──────────────► every stage's record ──► one .mcap per run
 //! ```
-//! Built so far: `face` ([`mesh`]), `anatomy` ([`anatomy`]), `muscles` ([`muscles`]) and
-//! `expressions` ([`skin`], one record per expression). Each stage is a function from typed
+//! Built so far: `face` ([`mesh`]), `anatomy` ([`anatomy`]), `muscles` ([`muscles`]),
+//! `expressions` ([`skin`], one record per expression) and `plasticity` ([`aging`]). Each stage is a function from typed
 //! inputs to a typed output; the runner ([`pipeline::run`]) calls them in a fixed order and
 //! passes their data explicitly. Pictures come from [`render`], the run file from [`record`].
 //!
@@ -28,6 +28,7 @@
 //! SI inside: metres, seconds, kilograms, pascals. Field names carry their unit (`_m`, `_m2`,
 //! `_s`, `_ns`). Texture coordinates are dimensionless (OBJ convention, v up).
 
+pub mod aging;
 pub mod anatomy;
 pub mod app;
 pub mod cli;

@@ -257,7 +257,7 @@ fn a_key_point_at_a_vertex_uv_maps_to_that_vertex() {
 #[test]
 fn every_muscle_has_a_footprint_on_the_shipped_faces() {
     for scene in ["default.toml", "canonical_refined.toml"] {
-        let scene = scene_without_expressions(scene);
+        let scene = scene_until_muscles(scene);
         let products = skinage::pipeline::run_products(&scene).unwrap();
         let muscles = products.muscles.unwrap();
         assert_eq!(muscles.muscles.len(), 19);

@@ -31,7 +31,7 @@ fn thread_count_does_not_change_any_digest_or_byte() {
     let quick = quick_scene(dir.path(), "canonical_refined.toml", &["quick_brows"], "");
     for scene in [
         Scene::load(&quick).unwrap(),
-        scene_without_expressions("default.toml"),
+        scene_until_muscles("default.toml"),
     ] {
         let reference = without_wall_times(run_with_threads(&scene, 1));
         for threads in [2, 8] {

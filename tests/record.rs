@@ -11,14 +11,14 @@ use skinage::record::{self, read_run, verify_run, CanonicalEncode, Sha256Digest,
 use skinage::scene::Scene;
 
 fn canonical_scene() -> Scene {
-    scene_without_expressions("canonical.toml")
+    scene_until_muscles("canonical.toml")
 }
 
 #[test]
 fn the_mcap_crate_reads_every_record_back_with_crcs_checked() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
-    let scene = scene_without_expressions("default.toml");
+    let scene = scene_until_muscles("default.toml");
     let log = pipeline::run(&scene).unwrap();
     record::write_run(&path, &log).unwrap();
     let bytes = std::fs::read(&path).unwrap();

@@ -34,7 +34,7 @@ pub fn expression_parameters_bytes(
 }
 
 /// Per-vertex values from per-triangle ones: the mean over the triangles around each vertex.
-fn vertex_average(mesh: &FaceMesh, per_triangle: &[f64]) -> Vec<f64> {
+pub(super) fn vertex_average(mesh: &FaceMesh, per_triangle: &[f64]) -> Vec<f64> {
     let mut sum = vec![0.0; mesh.vertex_count()];
     let mut count = vec![0u32; mesh.vertex_count()];
     for (tri, value) in mesh.triangle_vertices.iter().zip(per_triangle) {
@@ -49,7 +49,7 @@ fn vertex_average(mesh: &FaceMesh, per_triangle: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-fn frame_view(
+pub(super) fn frame_view(
     triangle_indices: &[[u32; 3]],
     topic: String,
     time_s: f64,

@@ -8,10 +8,12 @@
 mod anatomy;
 mod expressions;
 mod face;
+mod plasticity;
 mod stage;
 
 pub use anatomy::{grid_segments, patch_iso_segments};
 pub use face::{face_parameters_bytes, FaceStageOutput};
+pub use plasticity::DEPTH_COLOUR_FULL_M;
 pub use stage::{parse_stage_name, stage_key, stage_name, StageId, StageInput, StageRecord};
 
 use crate::anatomy::{AnatomyError, AnatomyOutput};
@@ -131,11 +133,15 @@ fn input_attachments(scene: &Scene) -> Result<Vec<InputAttachment>, PipelineErro
         },
     ];
     let library = scene.expressions.as_ref().map(|p| p.library_path.clone());
+    let aging_library = scene.aging.as_ref().map(|p| p.library_path.clone());
+    let aging_trends = scene.aging.as_ref().map(|p| p.trends_path.clone());
     let optional = [
         ("face.texture", &scene.face.texture_path),
         ("face.landmarks", &scene.face.landmarks_path),
         ("anatomy.atlas", &scene.atlas_path),
         ("expressions.library", &library),
+        ("aging.library", &aging_library),
+        ("aging.trends", &aging_trends),
     ];
     for (name, path) in optional {
         if let Some(path) = path {
@@ -211,6 +217,7 @@ pub struct RunProducts {
     pub anatomy: Option<AnatomyOutput>,
     pub muscles: Option<MusclesOutput>,
     pub expressions: Vec<crate::skin::ExpressionOutput>,
+    pub plasticity: Option<crate::aging::PlasticityOutput>,
 }
 
 /// Runs every stage built so far on `scene` and returns the run as plain data.
@@ -242,6 +249,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             anatomy: None,
             muscles: None,
             expressions: Vec::new(),
+            plasticity: None,
         });
     };
     let anatomy_inputs = vec![
@@ -320,11 +328,40 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             expression_outputs.push(output);
         }
     }
+    let plasticity = match &scene.aging {
+        None => None,
+        Some(plan) => {
+            let inputs = vec![
+                stage_input(&log, StageId::Face),
+                stage_input(&log, StageId::Anatomy),
+                stage_input(&log, StageId::Muscles),
+                file_input(&log, "aging.library"),
+                file_input(&log, "aging.trends"),
+            ];
+            Some(record_stage(
+                &mut log,
+                StageId::Plasticity,
+                None,
+                plasticity::plasticity_parameters_bytes(plan, &scene.materials),
+                inputs,
+                || {
+                    plasticity::run_plasticity_stage(
+                        &face.mesh,
+                        &anatomy,
+                        &muscles,
+                        &scene.materials,
+                        plan,
+                    )
+                },
+            )?)
+        }
+    };
     Ok(RunProducts {
         log,
         face: face.mesh,
         anatomy: Some(anatomy),
         muscles: Some(muscles),
         expressions: expression_outputs,
+        plasticity,
     })
 }

@@ -14,14 +14,17 @@ pub enum StageId {
     Muscles,
     /// Simulate one expression (one record per expression, its name the instance).
     Expressions,
+    /// Accumulate the permanent wrinkles of a life of expressions on aging skin.
+    Plasticity,
 }
 
 impl StageId {
-    pub const ALL: [StageId; 4] = [
+    pub const ALL: [StageId; 5] = [
         StageId::Face,
         StageId::Anatomy,
         StageId::Muscles,
         StageId::Expressions,
+        StageId::Plasticity,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -30,6 +33,7 @@ impl StageId {
             StageId::Anatomy => "anatomy",
             StageId::Muscles => "muscles",
             StageId::Expressions => "expressions",
+            StageId::Plasticity => "plasticity",
         }
     }
 
@@ -39,7 +43,8 @@ impl StageId {
             StageId::Face => 1,
             StageId::Anatomy => 1,
             StageId::Muscles => 1,
-            StageId::Expressions => 1,
+            StageId::Expressions => 2,
+            StageId::Plasticity => 1,
         }
     }
 

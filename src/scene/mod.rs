@@ -32,6 +32,18 @@
 //! min_step_us = 0           # explicit: selective mass scaling floor (0 = off; reported)
 //! active_margin_mm = 25     # skin farther than this from the driven skin is held at rest
 //!
+//! [aging]                   # optional (needs [anatomy]): stage `plasticity`
+//! library = "expressions/library.toml"   # where the repertoire's expressions are defined
+//! trends = "aging/trends.toml"           # how the skin changes with age (see aging::trends)
+//! start_age = 20            # years; permanent wrinkles are zero here
+//! target_ages = [30, 50, 70]
+//! band_years = 10           # the skin is re-evaluated at least this often
+//! simulated_hold_s = 0.4    # longer holds are simulated this long, then extended at rest
+//! settle_s = 0.2            # simulated after each release
+//! min_step_us = 250         # mass scaling floor of the cycles (see aging)
+//! active_margin_mm = 25
+//! repertoire = [ { expression = "smile", per_day = 40, hold_s = 1.5 } ]
+//!
 //! [materials.forehead]      # optional overrides per region (see skin::material for the defaults)
 //! e1_mpa = 0.1
 //! ```
@@ -55,6 +67,7 @@ struct RawScene {
     face: RawFace,
     anatomy: Option<RawAnatomy>,
     expressions: Option<RawExpressions>,
+    aging: Option<RawAging>,
     #[serde(default)]
     materials: std::collections::BTreeMap<Region, MaterialOverride>,
 }
@@ -73,6 +86,41 @@ struct RawExpressions {
     implicit_step_ms: Option<f64>,
     min_step_us: Option<f64>,
     active_margin_mm: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAging {
+    library: PathBuf,
+    trends: PathBuf,
+    start_age: Option<f64>,
+    target_ages: Vec<f64>,
+    band_years: Option<f64>,
+    simulated_hold_s: Option<f64>,
+    settle_s: Option<f64>,
+    min_step_us: Option<f64>,
+    active_margin_mm: Option<f64>,
+    repertoire: Vec<RawDailyExpression>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDailyExpression {
+    expression: String,
+    per_day: f64,
+    hold_s: f64,
+}
+
+/// A life to age the face through, already checked against the library, the atlas and the
+/// trends file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgingPlan {
+    pub library_path: PathBuf,
+    pub trends_path: PathBuf,
+    pub trends: crate::aging::AgingTrends,
+    pub schedule: crate::aging::LifeSchedule,
+    /// How each cycle is simulated (explicit, one frame: the aging keeps only the loads).
+    pub settings: SimulationSettings,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -158,6 +206,8 @@ pub struct Scene {
     pub materials: MaterialTable,
     /// The expressions to simulate (needs the atlas); without them the run stops after `muscles`.
     pub expressions: Option<ExpressionPlan>,
+    /// The life to age the face through (needs the atlas): stage `plasticity`.
+    pub aging: Option<AgingPlan>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -306,6 +356,23 @@ impl Scene {
                 atlas,
             )?),
         };
+        let aging = match (&raw.aging, &atlas_path) {
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(SceneError::Missing {
+                    path: path.to_owned(),
+                    key: "anatomy.atlas",
+                    reason: "aging repeats expressions, which contract the atlas's muscles",
+                })
+            }
+            (Some(a), Some(atlas)) => Some(aging_plan(
+                path,
+                &resolve("aging.library", &a.library)?,
+                &resolve("aging.trends", &a.trends)?,
+                a,
+                atlas,
+            )?),
+        };
         if atlas_path.is_some() && face.landmarks_path.is_none() {
             return Err(SceneError::Missing {
                 path: path.to_owned(),
@@ -323,6 +390,7 @@ impl Scene {
             atlas_path,
             materials,
             expressions,
+            aging,
         })
     }
 
@@ -382,27 +450,30 @@ impl Scene {
     }
 }
 
-fn expression_plan(
+/// The library's expressions named by `names` (the key reported as `key` on a miss), checked
+/// against the atlas's muscles.
+fn library_expressions<'n>(
     path: &Path,
     library: &Path,
-    raw: &RawExpressions,
     atlas: &Path,
-) -> Result<ExpressionPlan, SceneError> {
+    key: &'static str,
+    names: impl IntoIterator<Item = &'n str>,
+) -> Result<Vec<Expression>, SceneError> {
     let syntax = |message: String| SceneError::Syntax {
         path: path.to_owned(),
         message,
     };
     let atlas = Atlas::load(atlas).map_err(|e| syntax(e.to_string()))?;
-    let names: Vec<String> = atlas.muscles.iter().map(|m| m.name.clone()).collect();
-    let all = crate::skin::load_library(library, &names).map_err(|e| syntax(e.to_string()))?;
+    let muscles: Vec<String> = atlas.muscles.iter().map(|m| m.name.clone()).collect();
+    let all = crate::skin::load_library(library, &muscles).map_err(|e| syntax(e.to_string()))?;
     let mut expressions = Vec::new();
-    for name in &raw.run {
+    for name in names {
         let e = all
             .iter()
-            .find(|e| &e.name == name)
+            .find(|e| e.name == name)
             .ok_or_else(|| SceneError::OutOfRange {
                 path: path.to_owned(),
-                key: "expressions.run",
+                key,
                 value: format!("{name:?}"),
                 expected: "names of expressions in the library",
             })?;
@@ -414,7 +485,15 @@ fn expression_plan(
         }
         expressions.push(e.clone());
     }
-    let number = |key, value: f64, valid: &dyn Fn(f64) -> bool, expected| {
+    Ok(expressions)
+}
+
+/// A range check that names the scene key at fault.
+fn checked_number<'p>(
+    path: &'p Path,
+) -> impl Fn(&'static str, f64, &dyn Fn(f64) -> bool, &'static str) -> Result<f64, SceneError> + 'p
+{
+    move |key, value, valid, expected| {
         if value.is_finite() && valid(value) {
             Ok(value)
         } else {
@@ -425,7 +504,148 @@ fn expression_plan(
                 expected,
             })
         }
+    }
+}
+
+fn aging_plan(
+    path: &Path,
+    library: &Path,
+    trends_path: &Path,
+    raw: &RawAging,
+    atlas: &Path,
+) -> Result<AgingPlan, SceneError> {
+    let number = checked_number(path);
+    let expressions = library_expressions(
+        path,
+        library,
+        atlas,
+        "aging.repertoire.expression",
+        raw.repertoire.iter().map(|r| r.expression.as_str()),
+    )?;
+    let mut repertoire = Vec::new();
+    for (entry, expression) in raw.repertoire.iter().zip(expressions) {
+        if repertoire
+            .iter()
+            .any(|e: &crate::aging::DailyExpression| e.expression.name == expression.name)
+        {
+            return Err(SceneError::OutOfRange {
+                path: path.to_owned(),
+                key: "aging.repertoire.expression",
+                value: format!("{:?}", expression.name),
+                expected: "each expression once (add the counts)",
+            });
+        }
+        repertoire.push(crate::aging::DailyExpression {
+            per_day: number(
+                "aging.repertoire.per_day",
+                entry.per_day,
+                &|v| (0.0..=100_000.0).contains(&v),
+                "0 to 100000 times a day",
+            )?,
+            hold_s: number(
+                "aging.repertoire.hold_s",
+                entry.hold_s,
+                &|v| (0.0..=3600.0).contains(&v),
+                "0 to 3600 seconds",
+            )?,
+            expression,
+        });
+    }
+    let start_age_years = number(
+        "aging.start_age",
+        raw.start_age.unwrap_or(20.0),
+        &|v| (0.0..=120.0).contains(&v),
+        "an age from 0 to 120 years",
+    )?;
+    let mut previous = start_age_years;
+    for &age in &raw.target_ages {
+        number(
+            "aging.target_ages",
+            age,
+            &|v| v > previous && v <= 150.0,
+            "ages above the start age, increasing, at most 150 years",
+        )?;
+        previous = age;
+    }
+    if raw.target_ages.is_empty() {
+        return Err(SceneError::Missing {
+            path: path.to_owned(),
+            key: "aging.target_ages",
+            reason: "at least one age to report",
+        });
+    }
+    let trends = crate::aging::AgingTrends::load(trends_path).map_err(|e| SceneError::Syntax {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    let schedule = crate::aging::LifeSchedule {
+        start_age_years,
+        target_ages_years: raw.target_ages.clone(),
+        band_years: number(
+            "aging.band_years",
+            raw.band_years.unwrap_or(10.0),
+            &|v| (0.5..=100.0).contains(&v),
+            "0.5 to 100 years",
+        )?,
+        repertoire,
+        simulated_hold_s: number(
+            "aging.simulated_hold_s",
+            raw.simulated_hold_s.unwrap_or(0.4),
+            &|v| (0.05..=60.0).contains(&v),
+            "0.05 to 60 seconds (several damping times)",
+        )?,
     };
+    let settings = SimulationSettings {
+        // One frame: the aging keeps the loads, not the motion.
+        frame_rate_hz: 1e-9,
+        settle_s: number(
+            "aging.settle_s",
+            raw.settle_s.unwrap_or(0.2),
+            &|v| (0.0..=60.0).contains(&v),
+            "0 to 60 seconds",
+        )?,
+        strain_model: StrainModel::Paper,
+        mass_model: MassModel::Paper,
+        max_steps: 5_000_000,
+        integrator: Integrator::Explicit,
+        min_step_s: 1e-6
+            * number(
+                "aging.min_step_us",
+                raw.min_step_us.unwrap_or(250.0),
+                &|v| (0.0..=1000.0).contains(&v),
+                "0 (no mass scaling) to 1000 µs",
+            )?,
+        active_margin_m: 1e-3
+            * number(
+                "aging.active_margin_mm",
+                raw.active_margin_mm.unwrap_or(25.0),
+                &|v| v > 0.0,
+                "a distance above 0",
+            )?,
+    };
+    Ok(AgingPlan {
+        library_path: library.to_owned(),
+        trends_path: trends_path.to_owned(),
+        trends,
+        schedule,
+        settings,
+    })
+}
+
+fn expression_plan(
+    path: &Path,
+    library: &Path,
+    raw: &RawExpressions,
+    atlas: &Path,
+) -> Result<ExpressionPlan, SceneError> {
+    let expressions = library_expressions(
+        path,
+        library,
+        atlas,
+        "expressions.run",
+        raw.run.iter().map(String::as_str),
+    )?;
+    let number = checked_number(path);
     let frame_rate_hz = number(
         "expressions.frame_rate_hz",
         raw.frame_rate_hz.unwrap_or(10.0),

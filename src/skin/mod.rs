@@ -3,9 +3,11 @@
 //!
 //! Inputs: the face mesh, its vertex regions, the muscles stage (patches, ties, principal
 //! directions), the material table, one [`Expression`] and the [`SimulationSettings`].
-//! Output (`skinage.expression.v1`): frames at the scene's rate, each with every vertex's
+//! Output (`skinage.expression.v2`): frames at the scene's rate, each with every vertex's
 //! position (m) and every triangle's strain along and across its wrinkle line and its expressive
-//! bulge height (m, §3.3.1); plus the step statistics. Excluded (degenerate) triangles read 0.
+//! bulge height (m, §3.3.1); the step statistics; and per triangle the plastic load Σ dᵢ·Δtᵢ
+//! over every step (m·s, §3.3.2) and the bulge held at the end of the hold. Excluded
+//! (degenerate) triangles read 0.
 //!
 //! Pieces: [`kernel`] (one triangle: strain, stress, forces; the bulge formula), [`model`]
 //! (assembly, masses, springs, the explicit step and its stability limit), [`material`] (the
@@ -102,6 +104,11 @@ pub struct ExpressionOutput {
     pub stiff_steps: u64,
     pub smallest_step_s: f64,
     pub largest_step_s: f64,
+    /// Per face triangle, Σ dᵢ·Δtᵢ over every step, m·s: the plastic load of one performance
+    /// (§3.3.2 before the factor a).
+    pub bulge_integral_m_s: Vec<f64>,
+    /// Per face triangle, the bulge at the end of the hold, m (what a longer hold keeps).
+    pub hold_end_bulge_m: Vec<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -151,68 +158,150 @@ pub fn simulate_expression(
     triangle_count: usize,
     settings: &SimulationSettings,
 ) -> Result<ExpressionOutput, SkinError> {
-    let mut state = model.rest_state();
-    let mut scratch = model.scratch();
-    let mut summary = model.respond_into(&state.positions_m, &mut scratch);
     let total_s = expression.duration_s() + settings.settle_s;
     let frame_count = (total_s * settings.frame_rate_hz).ceil().max(1.0) as usize;
     let frame_interval_s = total_s / frame_count as f64;
-    let mut contractions = vec![0.0; peak_contractions.len()];
-    let mut work = match settings.integrator {
-        Integrator::Implicit { .. } => Some(implicit::ImplicitWork::new(model)),
-        Integrator::Explicit => None,
-    };
+    let hold_end_s = expression.onset_s + expression.hold_s;
+    let mut run = Simulation::new(model, expression, peak_contractions, settings, total_s);
     let mut output = ExpressionOutput {
         name: expression.name.clone(),
-        frames: vec![record_frame(model, &state, 0.0, triangle_count)],
+        frames: vec![record_frame(model, &run.state, 0.0, triangle_count)],
         steps: 0,
         stiff_steps: 0,
         smallest_step_s: f64::INFINITY,
         largest_step_s: 0.0,
+        bulge_integral_m_s: vec![0.0; triangle_count],
+        hold_end_bulge_m: vec![0.0; triangle_count],
     };
-    let mut time_s = 0.0;
+    let mut hold_end_recorded = false;
     for frame in 1..=frame_count {
         let frame_end = frame as f64 * frame_interval_s;
-        while time_s < frame_end - 1e-15 * frame_end.max(1.0) {
-            let modulus = summary.stiffest_modulus_pa;
-            let limit = match settings.integrator {
+        // The hold's end is a step boundary, so the bulge held there is exact (what a longer
+        // hold would keep).
+        if !hold_end_recorded && hold_end_s <= frame_end {
+            run.advance_to(hold_end_s, &mut output)?;
+            for (slot, &stretch) in run.scratch.stretch_across.iter().enumerate() {
+                output.hold_end_bulge_m[model.triangle_ids[slot].index()] =
+                    bulge_height_m(model.triangle_band_m[slot], stretch);
+            }
+            hold_end_recorded = true;
+        }
+        run.advance_to(frame_end, &mut output)?;
+        output
+            .frames
+            .push(record_frame(model, &run.state, frame_end, triangle_count));
+    }
+    for (slot, integral) in run.bulge_integral_m_s.iter().enumerate() {
+        output.bulge_integral_m_s[model.triangle_ids[slot].index()] = *integral;
+    }
+    Ok(output)
+}
+
+/// The state of one running simulation: the skin, its scratch, and the running plastic load.
+struct Simulation<'a> {
+    model: &'a SkinModel,
+    expression: &'a Expression,
+    peak_contractions: &'a [f64],
+    settings: &'a SimulationSettings,
+    total_s: f64,
+    state: SkinState,
+    scratch: Scratch,
+    summary: StepSummary,
+    contractions: Vec<f64>,
+    work: Option<implicit::ImplicitWork>,
+    time_s: f64,
+    /// Per simulated triangle slot, Σ dᵢ·Δtᵢ so far, m·s.
+    bulge_integral_m_s: Vec<f64>,
+}
+
+impl<'a> Simulation<'a> {
+    fn new(
+        model: &'a SkinModel,
+        expression: &'a Expression,
+        peak_contractions: &'a [f64],
+        settings: &'a SimulationSettings,
+        total_s: f64,
+    ) -> Simulation<'a> {
+        let state = model.rest_state();
+        let mut scratch = model.scratch();
+        let summary = model.respond_into(&state.positions_m, &mut scratch);
+        Simulation {
+            model,
+            expression,
+            peak_contractions,
+            settings,
+            total_s,
+            state,
+            scratch,
+            summary,
+            contractions: vec![0.0; peak_contractions.len()],
+            work: match settings.integrator {
+                Integrator::Implicit { .. } => Some(implicit::ImplicitWork::new(model)),
+                Integrator::Explicit => None,
+            },
+            time_s: 0.0,
+            bulge_integral_m_s: vec![0.0; model.triangle_rest.len()],
+        }
+    }
+
+    /// Steps until `target_s` (the last step ends on it exactly), adding each step's bulge ×
+    /// duration to the plastic load.
+    fn advance_to(
+        &mut self,
+        target_s: f64,
+        output: &mut ExpressionOutput,
+    ) -> Result<(), SkinError> {
+        let model = self.model;
+        while self.time_s < target_s - 1e-15 * target_s.max(1.0) {
+            let modulus = self.summary.stiffest_modulus_pa;
+            let limit = match self.settings.integrator {
                 Integrator::Explicit => model.stable_step_s(modulus),
                 Integrator::Implicit { step_s } => step_s,
             };
-            let remaining = frame_end - time_s;
+            let remaining = target_s - self.time_s;
             let substeps = (remaining / limit).ceil().max(1.0);
-            let needed = output.steps as f64 + (total_s - time_s) / limit;
-            if needed > settings.max_steps as f64 {
+            let needed = output.steps as f64 + (self.total_s - self.time_s) / limit;
+            if needed > self.settings.max_steps as f64 {
                 return Err(SkinError::TooManySteps {
-                    expression: expression.name.clone(),
+                    expression: self.expression.name.clone(),
                     step_s: limit,
                     modulus_pa: modulus,
                     needed: needed as u64,
-                    limit: settings.max_steps,
+                    limit: self.settings.max_steps,
                 });
             }
             let dt = remaining / substeps;
-            let envelope = expression.envelope(time_s + dt);
-            for (c, peak) in contractions.iter_mut().zip(peak_contractions) {
+            let envelope = self.expression.envelope(self.time_s + dt);
+            for (c, peak) in self.contractions.iter_mut().zip(self.peak_contractions) {
                 *c = peak * envelope;
             }
-            let past_knee = summary.past_knee;
-            summary = match work.as_mut() {
-                None => model.step(&mut state, &mut scratch, &contractions, dt),
+            let past_knee = self.summary.past_knee;
+            self.summary = match self.work.as_mut() {
+                None => model.step(&mut self.state, &mut self.scratch, &self.contractions, dt),
                 Some(work) => implicit::implicit_step(
                     model,
-                    &mut state,
-                    &mut scratch,
+                    &mut self.state,
+                    &mut self.scratch,
                     work,
-                    &contractions,
+                    &self.contractions,
                     dt,
                     &implicit::ImplicitSettings::default(),
                 ),
             };
-            time_s = if substeps <= 1.0 {
-                frame_end
+            for ((integral, &band), &stretch) in self
+                .bulge_integral_m_s
+                .iter_mut()
+                .zip(&model.triangle_band_m)
+                .zip(&self.scratch.stretch_across)
+            {
+                if band > 0.0 && stretch < 1.0 {
+                    *integral += bulge_height_m(band, stretch) * dt;
+                }
+            }
+            self.time_s = if substeps <= 1.0 {
+                target_s
             } else {
-                time_s + dt
+                self.time_s + dt
             };
             output.steps += 1;
             if past_knee {
@@ -221,22 +310,20 @@ pub fn simulate_expression(
             output.smallest_step_s = output.smallest_step_s.min(dt);
             output.largest_step_s = output.largest_step_s.max(dt);
         }
-        if let Some(vertex) = state
+        if let Some(vertex) = self
+            .state
             .positions_m
             .iter()
             .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
         {
             return Err(SkinError::Diverged {
-                expression: expression.name.clone(),
-                time_s,
+                expression: self.expression.name.clone(),
+                time_s: self.time_s,
                 vertex,
             });
         }
-        output
-            .frames
-            .push(record_frame(model, &state, frame_end, triangle_count));
+        Ok(())
     }
-    Ok(output)
 }
 
 fn record_frame(model: &SkinModel, state: &SkinState, time_s: f64, triangle_count: usize) -> Frame {
@@ -270,7 +357,7 @@ impl ExpressionOutput {
 }
 
 /// The format tag of an expression's canonical bytes.
-pub const EXPRESSION_FORMAT: &str = "skinage.expression.v1";
+pub const EXPRESSION_FORMAT: &str = "skinage.expression.v2";
 
 impl ExpressionOutput {
     /// Decodes canonical bytes from an untrusted source (every count checked against the bytes
@@ -313,6 +400,13 @@ impl ExpressionOutput {
                 kinetic_energy_j,
             });
         }
+        let triangles = r.count(16)?;
+        let mut bulge_integral_m_s = Vec::with_capacity(triangles);
+        let mut hold_end_bulge_m = Vec::with_capacity(triangles);
+        for _ in 0..triangles {
+            bulge_integral_m_s.push(r.f64()?);
+            hold_end_bulge_m.push(r.f64()?);
+        }
         r.finish()?;
         Ok(ExpressionOutput {
             name,
@@ -321,6 +415,8 @@ impl ExpressionOutput {
             stiff_steps,
             smallest_step_s,
             largest_step_s,
+            bulge_integral_m_s,
+            hold_end_bulge_m,
         })
     }
 }
@@ -343,6 +439,10 @@ impl CanonicalEncode for ExpressionOutput {
                     .f64(f.strain_across[t])
                     .f64(f.bulge_m[t]);
             }
+        }
+        w.len(self.bulge_integral_m_s.len());
+        for (integral, held) in self.bulge_integral_m_s.iter().zip(&self.hold_end_bulge_m) {
+            w.f64(*integral).f64(*held);
         }
         w.finish()
     }

@@ -66,7 +66,7 @@ pub struct ModelOptions {
 
 /// A chunk of triangle slots and their rest data, as the force pass hands them out.
 type TriangleChunk<'a> = (
-    &'a mut [[Vector3<f64>; 3]],
+    (&'a mut [[Vector3<f64>; 3]], &'a mut [f64]),
     (&'a [TriangleRest], &'a [[u32; 3]]),
 );
 
@@ -133,6 +133,8 @@ pub struct Scratch {
     /// Each triangle's three corner forces, N (only these are kept per step: the full
     /// responses are formed per recorded frame by [`SkinModel::responses`]).
     forces_n: Vec<[Vector3<f64>; 3]>,
+    /// Each triangle's stretch ratio across its wrinkle line (what the bulge height uses).
+    pub stretch_across: Vec<f64>,
     /// e^(−Δt/τ_j) for the step `damping_step_s` it was computed for.
     damping_factor: Vec<f64>,
     damping_step_s: f64,
@@ -351,6 +353,7 @@ impl SkinModel {
         SkinModel {
             mass_scaled_vertices,
             added_mass_fraction,
+
             membrane_step_scale,
             soft_step_s,
             spring_step_s,
@@ -389,6 +392,7 @@ impl SkinModel {
     pub fn scratch(&self) -> Scratch {
         Scratch {
             forces_n: vec![[Vector3::zeros(); 3]; self.triangle_rest.len()],
+            stretch_across: vec![1.0; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
             damping_step_s: 0.0,
         }
@@ -398,9 +402,9 @@ impl SkinModel {
     /// for large meshes) and returns the stiffest tangent modulus in effect, Pa, and whether any
     /// triangle is past its knee — exact maxima, so the thread count cannot change them.
     pub fn respond_into(&self, positions: &[Vector3<f64>], scratch: &mut Scratch) -> StepSummary {
-        let fill = |(out, (rest, tri)): TriangleChunk<'_>| {
+        let fill = |((out, stretch), (rest, tri)): TriangleChunk<'_>| {
             let mut summary = StepSummary::default();
-            for ((o, r), t) in out.iter_mut().zip(rest).zip(tri) {
+            for (((o, s), r), t) in out.iter_mut().zip(stretch.iter_mut()).zip(rest).zip(tri) {
                 let x = [
                     positions[t[0] as usize],
                     positions[t[1] as usize],
@@ -408,6 +412,7 @@ impl SkinModel {
                 ];
                 let response = respond(r, &x);
                 *o = response.forces_n;
+                *s = response.stretch_across;
                 summary.stiffest_modulus_pa =
                     summary.stiffest_modulus_pa.max(response.stiffness_pa);
                 summary.past_knee |= response.past_knee;
@@ -424,6 +429,7 @@ impl SkinModel {
             scratch
                 .forces_n
                 .par_chunks_mut(CHUNK)
+                .zip(scratch.stretch_across.par_chunks_mut(CHUNK))
                 .zip(
                     self.triangle_rest
                         .par_chunks(CHUNK)
@@ -435,6 +441,7 @@ impl SkinModel {
             scratch
                 .forces_n
                 .chunks_mut(CHUNK)
+                .zip(scratch.stretch_across.chunks_mut(CHUNK))
                 .zip(
                     self.triangle_rest
                         .chunks(CHUNK)
@@ -614,8 +621,9 @@ impl SkinModel {
     }
 }
 
-/// The region most of a triangle's corners lie in (the first corner's on a three-way split).
-fn majority_region(r: [Region; 3]) -> Region {
+/// The region most of a triangle's corners lie in (the first corner's on a three-way split):
+/// the region whose material the triangle takes.
+pub fn majority_region(r: [Region; 3]) -> Region {
     if r[1] == r[2] {
         r[1]
     } else {

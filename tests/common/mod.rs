@@ -154,9 +154,10 @@ pub fn quick_scene(folder: &Path, base: &str, run: &[&str], extra: &str) -> Path
     path
 }
 
-/// A shipped scene without its expressions (for tests of the stages before them).
-pub fn scene_without_expressions(name: &str) -> skinage::scene::Scene {
+/// A shipped scene without its expressions and aging (for tests of the stages before them).
+pub fn scene_until_muscles(name: &str) -> skinage::scene::Scene {
     let mut scene = skinage::scene::Scene::load(&pipelines().join(name)).unwrap();
     scene.expressions = None;
+    scene.aging = None;
     scene
 }

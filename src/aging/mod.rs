@@ -1,0 +1,363 @@
+//! Stage `plasticity`: permanent wrinkles from a life of expressions (§3.3.2), on skin that
+//! changes with age.
+//!
+//! Inputs: the face, its vertex regions, the muscles stage, the material table (the skin at the
+//! trends' reference age), the [`AgingTrends`], a [`LifeSchedule`] and the simulation settings.
+//! Output (`skinage.plasticity.v1`): at the start age and every target age, the permanent
+//! wrinkle depth d_p of every
+//! face triangle (m; 0 where no wrinkle line runs), and per age band the skin age, the
+//! plasticity degree a (1/s) and each expression's repetitions and peak plastic load.
+//!
+//! **The sum.** d_p = a·Σᵢ dᵢ·tᵢ over every step of every expression of a life. A life holds
+//! about 10⁶ smiles, so the sum is not formed by simulating each: the life is cut into age bands
+//! (every `band_years`, and at each target age); on each band's skin (the trends at the band's
+//! middle age) each expression of the repertoire is simulated once, from rest, and its plastic
+//! load L = Σ over the cycle's steps of d·Δt is multiplied by the band's repetitions
+//! (per day × days) and the band's a. Under fixed skin every repetition starts from rest and
+//! repeats the same steps, so this is the brute-force sum reordered (tested against it).
+//!
+//! **Long holds.** A repertoire hold longer than `simulated_hold_s` is simulated for
+//! `simulated_hold_s` (by then the skin has stopped moving: many damping times τ) and the rest
+//! of the hold adds (hold − simulated)·d_hold, d_hold the bulge at the simulated hold's end —
+//! the exact remainder of the sum for skin at rest under a held contraction.
+//!
+//! **Why the sum is cheap enough.** Aging runs the explicit step with a high selective mass
+//! scaling floor (`min_step_us`, 250 µs by default): the skin is driven over 0.3 s onsets and
+//! damped in τ ≈ 30 ms, so the added inertia moves the stiff elements' periods from microseconds
+//! to below a millisecond — still far faster than the loading — and leaves the quasi-static
+//! bulges unchanged (measured on the smile at refinement 2: peak bulge 404 µm with and without).
+
+pub mod trends;
+
+pub use trends::{AgeKnot, AgingTrends, TrendsError};
+
+use crate::anatomy::Region;
+use crate::mesh::FaceMesh;
+use crate::muscles::MusclesOutput;
+use crate::record::{CanonicalEncode, CanonicalWriter};
+use crate::skin::{
+    self, Expression, MaterialTable, ModelOptions, SimulationSettings, SkinError, SkinModel,
+};
+use rayon::prelude::*;
+
+/// Days in a year (Julian), for daily repetitions over years.
+pub const DAYS_PER_YEAR: f64 = 365.25;
+
+/// One expression of the daily repertoire.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DailyExpression {
+    pub expression: Expression,
+    /// Times a day.
+    pub per_day: f64,
+    /// How long each is held, s (replaces the library's hold).
+    pub hold_s: f64,
+}
+
+/// A life: when it starts, the ages to report, and what the face does every day.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LifeSchedule {
+    /// Years; the permanent wrinkles are zero here.
+    pub start_age_years: f64,
+    /// Strictly increasing, above the start age, years.
+    pub target_ages_years: Vec<f64>,
+    /// The skin is re-evaluated at least this often, years.
+    pub band_years: f64,
+    pub repertoire: Vec<DailyExpression>,
+    /// Holds longer than this are simulated this long and extended at rest, s.
+    pub simulated_hold_s: f64,
+}
+
+/// A stretch of life on one skin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgeBand {
+    pub from_years: f64,
+    pub to_years: f64,
+    /// The age whose skin the band simulates (its middle), years.
+    pub skin_age_years: f64,
+}
+
+impl AgeBand {
+    pub fn days(&self) -> f64 {
+        (self.to_years - self.from_years) * DAYS_PER_YEAR
+    }
+}
+
+/// The bands from the start age to the last target: cut every `band_years` and at every target.
+pub fn age_bands(schedule: &LifeSchedule) -> Vec<AgeBand> {
+    let end = schedule
+        .target_ages_years
+        .last()
+        .copied()
+        .unwrap_or(schedule.start_age_years);
+    let mut cuts = vec![schedule.start_age_years];
+    let mut k = 1.0;
+    loop {
+        let age = schedule.start_age_years + k * schedule.band_years;
+        if age >= end - 1e-9 {
+            break;
+        }
+        cuts.push(age);
+        k += 1.0;
+    }
+    cuts.extend(schedule.target_ages_years.iter().copied());
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    cuts.windows(2)
+        .map(|w| AgeBand {
+            from_years: w[0],
+            to_years: w[1],
+            skin_age_years: 0.5 * (w[0] + w[1]),
+        })
+        .collect()
+}
+
+/// One expression's plastic load over one performance of `lived_hold_s`, per face triangle,
+/// m·s: the simulated Σ d·Δt, plus the held bulge over the part of the hold not simulated.
+pub fn cycle_load_m_s(
+    simulated: &skin::ExpressionOutput,
+    simulated_hold_s: f64,
+    lived_hold_s: f64,
+) -> Vec<f64> {
+    let extra_s = (lived_hold_s - simulated_hold_s).max(0.0);
+    simulated
+        .bulge_integral_m_s
+        .iter()
+        .zip(&simulated.hold_end_bulge_m)
+        .map(|(load, held)| load + extra_s * held)
+        .collect()
+}
+
+/// One band's simulations: per repertoire entry, the load of one performance per triangle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandLoads {
+    pub band: AgeBand,
+    pub plasticity_per_s: f64,
+    /// Per repertoire entry, per face triangle, m·s.
+    pub cycle_loads_m_s: Vec<Vec<f64>>,
+    /// Per repertoire entry, the explicit steps its cycle took.
+    pub steps: Vec<u64>,
+}
+
+/// The permanent wrinkles at one age.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgeDepth {
+    pub age_years: f64,
+    /// Per face triangle, m.
+    pub depth_m: Vec<f64>,
+}
+
+/// d_p at the start age (zero) and at every target age: Σ over the bands up to it of
+/// a · Σ over the repertoire of (per day · days) · load, summed in band then repertoire order.
+pub fn accumulate(schedule: &LifeSchedule, bands: &[BandLoads], triangles: usize) -> Vec<AgeDepth> {
+    let mut depth = vec![0.0; triangles];
+    let mut next = 0;
+    let mut ages = vec![AgeDepth {
+        age_years: schedule.start_age_years,
+        depth_m: depth.clone(),
+    }];
+    for target in &schedule.target_ages_years {
+        while next < bands.len() && bands[next].band.to_years <= target + 1e-9 {
+            let b = &bands[next];
+            for (entry, loads) in schedule.repertoire.iter().zip(&b.cycle_loads_m_s) {
+                let repetitions = entry.per_day * b.band.days();
+                for (d, load) in depth.iter_mut().zip(loads) {
+                    *d += b.plasticity_per_s * repetitions * load;
+                }
+            }
+            next += 1;
+        }
+        ages.push(AgeDepth {
+            age_years: *target,
+            depth_m: depth.clone(),
+        });
+    }
+    ages
+}
+
+/// A life's permanent wrinkles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlasticityOutput {
+    pub start_age_years: f64,
+    pub bands: Vec<BandSummary>,
+    pub ages: Vec<AgeDepth>,
+}
+
+/// What the record keeps of a band.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandSummary {
+    pub band: AgeBand,
+    pub plasticity_per_s: f64,
+    /// Per repertoire entry: name, repetitions over the band, steps of its cycle, and its
+    /// largest per-triangle load of one performance (m·s).
+    pub entries: Vec<(String, f64, u64, f64)>,
+}
+
+/// What the face and its muscles give every simulation of a life.
+pub struct LifeInputs<'a> {
+    pub mesh: &'a FaceMesh,
+    pub vertex_regions: &'a [Region],
+    pub muscles: &'a MusclesOutput,
+    pub materials: &'a MaterialTable,
+    pub trends: &'a AgingTrends,
+    pub schedule: &'a LifeSchedule,
+    pub settings: &'a SimulationSettings,
+}
+
+/// Simulates one cycle of every repertoire expression on every band's skin (in parallel; each
+/// simulation is deterministic, and they are gathered in band then repertoire order).
+pub fn simulate_bands(inputs: &LifeInputs<'_>) -> Result<Vec<BandLoads>, SkinError> {
+    let schedule = inputs.schedule;
+    let bands = age_bands(schedule);
+    let triangles = inputs.mesh.triangle_count();
+    let prepared: Vec<(Expression, Vec<f64>, Vec<bool>)> = schedule
+        .repertoire
+        .iter()
+        .map(|entry| {
+            let mut expression = entry.expression.clone();
+            expression.hold_s = entry.hold_s.min(schedule.simulated_hold_s);
+            let peaks = expression.peak_contractions(&inputs.muscles.muscles);
+            let active = skin::active_vertices(
+                &inputs.mesh.vertex_positions_m,
+                &inputs.muscles.ties,
+                &peaks,
+                inputs.settings.active_margin_m,
+            );
+            (expression, peaks, active)
+        })
+        .collect();
+    let jobs: Vec<(usize, usize)> = (0..bands.len())
+        .flat_map(|b| (0..prepared.len()).map(move |e| (b, e)))
+        .collect();
+    let results: Vec<Result<(Vec<f64>, u64), SkinError>> = jobs
+        .par_iter()
+        .map(|&(b, e)| {
+            let (materials, _) = inputs
+                .trends
+                .skin_at(inputs.materials, bands[b].skin_age_years);
+            let (expression, peaks, active) = &prepared[e];
+            let model = SkinModel::new(
+                inputs.mesh,
+                inputs.vertex_regions,
+                inputs.muscles,
+                &materials,
+                ModelOptions {
+                    strain_model: inputs.settings.strain_model,
+                    mass_model: inputs.settings.mass_model,
+                    min_step_s: inputs.settings.min_step_s,
+                },
+                Some(active),
+            );
+            let output =
+                skin::simulate_expression(&model, expression, peaks, triangles, inputs.settings)?;
+            let load = cycle_load_m_s(&output, expression.hold_s, schedule.repertoire[e].hold_s);
+            Ok((load, output.steps))
+        })
+        .collect();
+    let mut results = results.into_iter();
+    let mut out = Vec::with_capacity(bands.len());
+    for band in bands {
+        let (_, plasticity_per_s) = inputs.trends.skin_at(inputs.materials, band.skin_age_years);
+        let mut cycle_loads_m_s = Vec::new();
+        let mut steps = Vec::new();
+        for _ in &prepared {
+            let (load, s) = results.next().expect("one result per job")?;
+            cycle_loads_m_s.push(load);
+            steps.push(s);
+        }
+        out.push(BandLoads {
+            band,
+            plasticity_per_s,
+            cycle_loads_m_s,
+            steps,
+        });
+    }
+    Ok(out)
+}
+
+/// The stage: band simulations, then the sum.
+pub fn simulate_life(inputs: &LifeInputs<'_>) -> Result<PlasticityOutput, SkinError> {
+    let bands = simulate_bands(inputs)?;
+    let ages = accumulate(inputs.schedule, &bands, inputs.mesh.triangle_count());
+    let summaries = bands
+        .iter()
+        .map(|b| BandSummary {
+            band: b.band,
+            plasticity_per_s: b.plasticity_per_s,
+            entries: inputs
+                .schedule
+                .repertoire
+                .iter()
+                .zip(&b.cycle_loads_m_s)
+                .zip(&b.steps)
+                .map(|((entry, loads), &steps)| {
+                    (
+                        entry.expression.name.clone(),
+                        entry.per_day * b.band.days(),
+                        steps,
+                        loads.iter().copied().fold(0.0, f64::max),
+                    )
+                })
+                .collect(),
+        })
+        .collect();
+    Ok(PlasticityOutput {
+        start_age_years: inputs.schedule.start_age_years,
+        bands: summaries,
+        ages,
+    })
+}
+
+/// The format tag of the plasticity stage's canonical bytes.
+pub const PLASTICITY_FORMAT: &str = "skinage.plasticity.v1";
+
+impl CanonicalEncode for PlasticityOutput {
+    fn canonical_bytes(&self) -> Vec<u8> {
+        let mut w = CanonicalWriter::new(PLASTICITY_FORMAT);
+        w.f64(self.start_age_years);
+        w.len(self.bands.len());
+        for b in &self.bands {
+            w.f64(b.band.from_years)
+                .f64(b.band.to_years)
+                .f64(b.band.skin_age_years)
+                .f64(b.plasticity_per_s);
+            w.len(b.entries.len());
+            for (name, repetitions, steps, peak) in &b.entries {
+                w.str(name).f64(*repetitions).u64(*steps).f64(*peak);
+            }
+        }
+        w.len(self.ages.len());
+        for age in &self.ages {
+            w.f64(age.age_years);
+            w.len(age.depth_m.len());
+            for d in &age.depth_m {
+                w.f64(*d);
+            }
+        }
+        w.finish()
+    }
+}
+
+impl LifeSchedule {
+    pub fn encode_into(&self, w: &mut CanonicalWriter) {
+        w.f64(self.start_age_years);
+        w.len(self.target_ages_years.len());
+        for a in &self.target_ages_years {
+            w.f64(*a);
+        }
+        w.f64(self.band_years).f64(self.simulated_hold_s);
+        w.len(self.repertoire.len());
+        for entry in &self.repertoire {
+            let e = &entry.expression;
+            w.str(&e.name)
+                .f64(entry.per_day)
+                .f64(entry.hold_s)
+                .f64(e.onset_s)
+                .f64(e.hold_s)
+                .f64(e.release_s);
+            w.len(e.contractions.len());
+            for (muscle, c) in &e.contractions {
+                w.str(muscle).f64(*c);
+            }
+        }
+    }
+}
