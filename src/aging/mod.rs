@@ -307,6 +307,27 @@ pub fn simulate_life(inputs: &LifeInputs<'_>) -> Result<PlasticityOutput, SkinEr
     })
 }
 
+/// The format tag of one age's permanent wrinkles (the per-age records).
+pub const AGE_DEPTH_FORMAT: &str = "skinage.permanent_wrinkles.v1";
+
+impl CanonicalEncode for AgeDepth {
+    fn canonical_bytes(&self) -> Vec<u8> {
+        let mut w = CanonicalWriter::new(AGE_DEPTH_FORMAT);
+        w.f64(self.age_years).len(self.depth_m.len());
+        for d in &self.depth_m {
+            w.f64(*d);
+        }
+        w.finish()
+    }
+}
+
+impl AgeDepth {
+    /// The record instance of this age: `age70` (`age72.5` for a fractional age).
+    pub fn instance_name(&self) -> String {
+        format!("age{}", self.age_years)
+    }
+}
+
 /// The format tag of the plasticity stage's canonical bytes.
 pub const PLASTICITY_FORMAT: &str = "skinage.plasticity.v1";
 

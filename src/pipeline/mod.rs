@@ -20,7 +20,7 @@ use crate::anatomy::{AnatomyError, AnatomyOutput};
 use crate::mesh::{FaceMesh, MeshError};
 use crate::muscles::{MuscleError, MusclesOutput, TissueLayers};
 use crate::record::{
-    CanonicalEncode, InputAttachment, RunLog, Sha256Digest, StageLog, ViewMessage,
+    CanonicalEncode, CanonicalWriter, InputAttachment, RunLog, Sha256Digest, StageLog, ViewMessage,
 };
 use crate::scene::Scene;
 use std::collections::BTreeMap;
@@ -338,7 +338,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
                 file_input(&log, "aging.library"),
                 file_input(&log, "aging.trends"),
             ];
-            Some(record_stage(
+            let life = record_stage(
                 &mut log,
                 StageId::Plasticity,
                 None,
@@ -353,7 +353,33 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
                         plan,
                     )
                 },
-            )?)
+            )?;
+            // One record per age, derived from the life: a hash per age to check and diff.
+            for age in &life.ages {
+                let inputs = vec![stage_input(&log, StageId::Plasticity)];
+                let mut parameters = CanonicalWriter::new("skinage.age_parameters.v1");
+                parameters.f64(age.age_years);
+                record_stage(
+                    &mut log,
+                    StageId::Plasticity,
+                    Some(&age.instance_name()),
+                    parameters.finish(),
+                    inputs,
+                    || {
+                        let deepest = age.depth_m.iter().copied().fold(0.0, f64::max);
+                        Ok::<_, crate::skin::SkinError>(StageResult {
+                            output: age.clone(),
+                            counts: BTreeMap::from([(
+                                "max_depth_um".to_owned(),
+                                (deepest * 1e6).round() as u64,
+                            )]),
+                            warnings: Vec::new(),
+                            views: Vec::new(),
+                        })
+                    },
+                )?;
+            }
+            Some(life)
         }
     };
     Ok(RunProducts {
