@@ -73,6 +73,7 @@ fn run_command(scene: &Scene, out: Option<PathBuf>, threads: Option<usize>) -> R
         scene.face.texture_path.as_deref(),
         &out,
     )?);
+    pictures.extend(write_render_pictures(&products, &out)?);
     for stage in &log.stages {
         print_stage_line(&stage.record);
         for warning in &stage.record.warnings {
@@ -177,6 +178,28 @@ fn write_depth_pictures(
         );
         let path = folder.join(format!("{stem}-depth-{}.png", age.age_years));
         render::write_png(&path, &image)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// The render stage's contact sheet and faces as `<stem>-contact-sheet.png` and
+/// `<stem>-face-<age>.png` beside the run (the textures stay in the run file).
+fn write_render_pictures(products: &pipeline::RunProducts, out: &Path) -> Result<Vec<PathBuf>> {
+    let Some(render) = &products.render else {
+        return Ok(Vec::new());
+    };
+    let (folder, stem) = beside(out);
+    let mut written = Vec::new();
+    for image in &render.images {
+        let file = match image.name.split_once('.') {
+            None => image.name.replace('_', "-"),
+            Some(("face", age)) => format!("face-{}", age.trim_start_matches("age")),
+            Some(_) => continue,
+        };
+        let path = folder.join(format!("{stem}-{file}.png"));
+        crate::record::write_file_atomically(&path, &image.png())
             .with_context(|| format!("cannot write {}", path.display()))?;
         written.push(path);
     }

@@ -9,11 +9,13 @@ mod anatomy;
 mod expressions;
 mod face;
 mod plasticity;
+mod render;
 mod stage;
 
 pub use anatomy::{grid_segments, patch_iso_segments};
 pub use face::{face_parameters_bytes, FaceStageOutput};
 pub use plasticity::DEPTH_COLOUR_FULL_M;
+pub use render::{age_tag, NamedImage, Pixels, RenderOutput};
 pub use stage::{parse_stage_name, stage_key, stage_name, StageId, StageInput, StageRecord};
 
 use crate::anatomy::{AnatomyError, AnatomyOutput};
@@ -37,6 +39,11 @@ pub enum PipelineError {
     Muscles(#[from] MuscleError),
     #[error(transparent)]
     Skin(#[from] crate::skin::SkinError),
+    #[error("{path}: cannot decode the texture: {source}")]
+    Texture {
+        path: std::path::PathBuf,
+        source: image::ImageError,
+    },
     #[error("{path}: cannot read input file: {source}")]
     Input {
         path: std::path::PathBuf,
@@ -218,6 +225,7 @@ pub struct RunProducts {
     pub muscles: Option<MusclesOutput>,
     pub expressions: Vec<crate::skin::ExpressionOutput>,
     pub plasticity: Option<crate::aging::PlasticityOutput>,
+    pub render: Option<RenderOutput>,
 }
 
 /// Runs every stage built so far on `scene` and returns the run as plain data.
@@ -250,6 +258,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             muscles: None,
             expressions: Vec::new(),
             plasticity: None,
+            render: None,
         });
     };
     let anatomy_inputs = vec![
@@ -382,6 +391,49 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             Some(life)
         }
     };
+    let rendered = match (&scene.render, &plasticity) {
+        (Some(plan), Some(life)) => {
+            let texture = scene
+                .face
+                .texture_path
+                .as_deref()
+                .map(|path| {
+                    crate::render::Texture::load(path).map_err(|source| PipelineError::Texture {
+                        path: path.to_owned(),
+                        source,
+                    })
+                })
+                .transpose()?;
+            let mut inputs = vec![
+                stage_input(&log, StageId::Face),
+                stage_input(&log, StageId::Anatomy),
+                stage_input(&log, StageId::Muscles),
+                stage_input(&log, StageId::Plasticity),
+            ];
+            if scene.face.texture_path.is_some() {
+                inputs.push(file_input(&log, "face.texture"));
+            }
+            let mut parameters = render::render_parameters_bytes(plan);
+            let mut materials = CanonicalWriter::new("skinage.materials.v1");
+            scene.materials.encode_into(&mut materials);
+            parameters.extend(materials.finish());
+            Some(
+                record_stage(&mut log, StageId::Render, None, parameters, inputs, || {
+                    render::run_render_stage(
+                        &face.mesh,
+                        &muscles,
+                        &scene.materials,
+                        &anatomy.vertex_regions,
+                        texture.as_ref(),
+                        life,
+                        plan,
+                    )
+                })
+                .unwrap_or_else(|never| match never {}),
+            )
+        }
+        _ => None,
+    };
     Ok(RunProducts {
         log,
         face: face.mesh,
@@ -389,5 +441,6 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
         muscles: Some(muscles),
         expressions: expression_outputs,
         plasticity,
+        render: rendered,
     })
 }

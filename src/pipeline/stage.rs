@@ -16,15 +16,18 @@ pub enum StageId {
     Expressions,
     /// Accumulate the permanent wrinkles of a life of expressions on aging skin.
     Plasticity,
+    /// Texture layers and images of the face at each age.
+    Render,
 }
 
 impl StageId {
-    pub const ALL: [StageId; 5] = [
+    pub const ALL: [StageId; 6] = [
         StageId::Face,
         StageId::Anatomy,
         StageId::Muscles,
         StageId::Expressions,
         StageId::Plasticity,
+        StageId::Render,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -34,6 +37,7 @@ impl StageId {
             StageId::Muscles => "muscles",
             StageId::Expressions => "expressions",
             StageId::Plasticity => "plasticity",
+            StageId::Render => "render",
         }
     }
 
@@ -45,6 +49,7 @@ impl StageId {
             StageId::Muscles => 1,
             StageId::Expressions => 2,
             StageId::Plasticity => 1,
+            StageId::Render => 1,
         }
     }
 

@@ -16,12 +16,14 @@ use serde_json::{json, Value};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Schema {
     SceneUpdate,
+    CompressedImage,
 }
 
 impl Schema {
     pub fn name(self) -> &'static str {
         match self {
             Schema::SceneUpdate => "foxglove.SceneUpdate",
+            Schema::CompressedImage => "foxglove.CompressedImage",
         }
     }
 
@@ -29,8 +31,35 @@ impl Schema {
     pub fn json_schema(self) -> String {
         match self {
             Schema::SceneUpdate => scene_update_schema().to_string(),
+            Schema::CompressedImage => compressed_image_schema().to_string(),
         }
     }
+}
+
+fn compressed_image_schema() -> Value {
+    json!({
+        "title": "foxglove.CompressedImage",
+        "type": "object",
+        "properties": {
+            "timestamp": object(json!({"sec": {"type": "integer"}, "nsec": {"type": "integer"}})),
+            "frame_id": {"type": "string"},
+            "data": {"type": "string", "contentEncoding": "base64"},
+            "format": {"type": "string"}
+        }
+    })
+}
+
+/// A `foxglove.CompressedImage` message (JSON, the PNG bytes in base64).
+pub fn compressed_png(time_ns: u64, frame_id: &str, png: &[u8]) -> Vec<u8> {
+    use base64::Engine;
+    json!({
+        "timestamp": {"sec": time_ns / 1_000_000_000, "nsec": time_ns % 1_000_000_000},
+        "frame_id": frame_id,
+        "data": base64::engine::general_purpose::STANDARD.encode(png),
+        "format": "png"
+    })
+    .to_string()
+    .into_bytes()
 }
 
 fn number() -> Value {

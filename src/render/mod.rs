@@ -1,13 +1,21 @@
 //! Pictures: a small deterministic software rasterizer and the PNG files it produces.
 //!
-//! This module is the only place pixels become files. It draws with an orthographic camera
-//! (exact linear interpolation of texture coordinates and colours across a triangle), a
-//! z-buffer, Lambert shading from a light at the camera, 2×2 supersampling, and overlay lines.
-//! Everything is computed in a fixed order, so the same inputs give the same pixels.
+//! This module is the only place pixels become files. It draws with an orthographic or a
+//! perspective camera (perspective-correct interpolation of texture coordinates and colours), a
+//! z-buffer, 2×2 supersampling, and overlay lines; [`overlay`] shades with Lambert from a light
+//! at the camera, [`shade`] with Blinn–Phong and bump mapping from the texture layers of
+//! [`layers`]. Everything is computed in a fixed order, so the same inputs give the same pixels.
+//! (No rasterizer crate was taken: the ones on crates.io are GPU front ends or line/shape
+//! drawers; a z-buffered triangle loop with a fill rule is a page of code.)
 
+pub mod font;
+pub mod layers;
 mod overlay;
+pub mod shade;
 
-pub use overlay::{render_muscle_overlay, render_scalar_field, FieldStyle, OverlayView};
+pub use overlay::{
+    framing_bounds, render_muscle_overlay, render_scalar_field, FieldStyle, OverlayView,
+};
 
 use image::{Rgb, RgbImage};
 use nalgebra::{Point2, Point3, Rotation3, Vector3};
@@ -21,14 +29,27 @@ pub struct Canvas {
     depth: Vec<f64>,
 }
 
-/// Orthographic camera: world → image pixels (x right, y down) and depth (larger = nearer).
+/// Camera: world → image pixels (x right, y down) and depth (larger = nearer). Orthographic,
+/// or perspective from an eye `eye_distance_m` in front of the framed centre.
 #[derive(Debug, Clone, Copy)]
 pub struct Camera {
     rotation: Rotation3<f64>,
     centre: Point3<f64>,
+    /// At the centre's depth.
     pixels_per_metre: f64,
     width: usize,
     height: usize,
+    /// Infinite for an orthographic camera.
+    eye_distance_m: f64,
+}
+
+/// A projected point: its pixel, a depth that interpolates linearly across the screen (larger
+/// = nearer), and 1/w, by which attributes are weighted for perspective-correct interpolation.
+#[derive(Debug, Clone, Copy)]
+pub struct Projected {
+    pub pixel: Point2<f64>,
+    pub depth: f64,
+    pub inv_w: f64,
 }
 
 impl Camera {
@@ -53,19 +74,53 @@ impl Camera {
             pixels_per_metre: scale,
             width,
             height,
+            eye_distance_m: f64::INFINITY,
+        }
+    }
+
+    /// The same framing seen from an eye `eye_distance_m` in front of the centre (the centre's
+    /// plane keeps its scale).
+    pub fn with_perspective(self, eye_distance_m: f64) -> Camera {
+        Camera {
+            eye_distance_m,
+            ..self
         }
     }
 
     /// Pixel position and depth of a world point.
     pub fn project(&self, p: Point3<f64>) -> (Point2<f64>, f64) {
+        let q = self.project_full(p);
+        (q.pixel, q.depth)
+    }
+
+    pub fn project_full(&self, p: Point3<f64>) -> Projected {
         let q = self.rotation * (p - self.centre);
-        (
-            Point2::new(
-                self.width as f64 / 2.0 + q.x * self.pixels_per_metre,
-                self.height as f64 / 2.0 - q.y * self.pixels_per_metre,
+        let (factor, depth, inv_w) = if self.eye_distance_m.is_finite() {
+            let w = (self.eye_distance_m - q.z).max(1e-9);
+            (self.eye_distance_m / w, 1.0 / w, 1.0 / w)
+        } else {
+            (1.0, q.z, 1.0)
+        };
+        Projected {
+            pixel: Point2::new(
+                self.width as f64 / 2.0 + q.x * self.pixels_per_metre * factor,
+                self.height as f64 / 2.0 - q.y * self.pixels_per_metre * factor,
             ),
-            q.z,
-        )
+            depth,
+            inv_w,
+        }
+    }
+
+    /// The direction from `p` toward the eye (the view direction for specular light).
+    pub fn toward_eye(&self, p: Point3<f64>) -> Vector3<f64> {
+        if self.eye_distance_m.is_finite() {
+            let eye = self.centre + self.toward_viewer() * self.eye_distance_m;
+            (eye - p)
+                .try_normalize(0.0)
+                .unwrap_or_else(|| self.toward_viewer())
+        } else {
+            self.toward_viewer()
+        }
     }
 
     /// The direction toward the camera, in world coordinates.
@@ -83,10 +138,13 @@ impl Camera {
     }
 }
 
-/// What a fragment needs to shade itself: barycentric weights in its triangle.
+/// What a fragment needs to shade itself: barycentric weights in its triangle (perspective
+/// corrected), and its pixel.
 pub struct Fragment {
     pub triangle: usize,
     pub weights: [f64; 3],
+    pub x: usize,
+    pub y: usize,
 }
 
 impl Canvas {
@@ -109,8 +167,10 @@ impl Canvas {
         mut shade: impl FnMut(&Fragment) -> [f32; 3],
     ) {
         for (t, triangle) in corners.iter().enumerate() {
-            let projected = triangle.map(|p| camera.project(p));
-            let [(a, za), (b, zb), (c, zc)] = projected;
+            let projected = triangle.map(|p| camera.project_full(p));
+            let [a, b, c] = projected.map(|q| q.pixel);
+            let [za, zb, zc] = projected.map(|q| q.depth);
+            let inv_w = projected.map(|q| q.inv_w);
             let area = (b - a).perp(&(c - a));
             if area.abs() < 1e-12 {
                 continue;
@@ -136,9 +196,13 @@ impl Canvas {
                         continue;
                     }
                     self.depth[k] = z;
+                    let weighted = [w[0] * inv_w[0], w[1] * inv_w[1], w[2] * inv_w[2]];
+                    let sum = weighted[0] + weighted[1] + weighted[2];
                     self.color[k] = shade(&Fragment {
                         triangle: t,
-                        weights: w,
+                        weights: weighted.map(|x| x / sum),
+                        x,
+                        y,
                     });
                 }
             }
@@ -201,7 +265,7 @@ impl Canvas {
 }
 
 /// Top-left fill rule: inside, or on an edge that is a top or a left edge.
-fn inside(w: [f64; 3], [a, b, c]: [Point2<f64>; 3], area: f64) -> bool {
+pub(crate) fn inside(w: [f64; 3], [a, b, c]: [Point2<f64>; 3], area: f64) -> bool {
     let edges = [(b, c), (c, a), (a, b)];
     w.iter().zip(edges).all(|(&wk, (p, q))| {
         if wk > 0.0 {

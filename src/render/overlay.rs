@@ -150,6 +150,11 @@ fn skin_colour(
     }
 }
 
+/// What pictures of the face frame: the muscles' extent, or the whole mesh without muscles.
+pub fn framing_bounds(mesh: &FaceMesh, muscles: &MusclesOutput) -> (Point3<f64>, Point3<f64>) {
+    muscle_bounds(muscles).unwrap_or_else(|| mesh.bounds_m())
+}
+
 /// The region worth framing: the muscles' control points, grown by 35 % on every side.
 fn muscle_bounds(muscles: &MusclesOutput) -> Option<(Point3<f64>, Point3<f64>)> {
     let mut points = muscles

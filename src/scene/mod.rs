@@ -68,6 +68,7 @@ struct RawScene {
     anatomy: Option<RawAnatomy>,
     expressions: Option<RawExpressions>,
     aging: Option<RawAging>,
+    render: Option<RawRender>,
     #[serde(default)]
     materials: std::collections::BTreeMap<Region, MaterialOverride>,
 }
@@ -101,6 +102,30 @@ struct RawAging {
     min_step_us: Option<f64>,
     active_margin_mm: Option<f64>,
     repertoire: Vec<RawDailyExpression>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRender {
+    texture_resolution: Option<usize>,
+    panel_size: Option<[usize; 2]>,
+    line_spacing_mm: Option<f64>,
+    furrow_darkening: Option<f64>,
+    age_tone: Option<bool>,
+    age_spots: Option<bool>,
+}
+
+/// How the face is rendered at each age (stage `render`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderPlan {
+    /// Texels along each side of the UV layers.
+    pub texture_resolution: usize,
+    /// Each view's size in pixels.
+    pub panel_width: usize,
+    pub panel_height: usize,
+    /// Distance between neighbouring wrinkle lines on a muscle, m.
+    pub line_spacing_m: f64,
+    pub colour: crate::render::layers::ColourLayers,
 }
 
 #[derive(Debug, Deserialize)]
@@ -208,6 +233,8 @@ pub struct Scene {
     pub expressions: Option<ExpressionPlan>,
     /// The life to age the face through (needs the atlas): stage `plasticity`.
     pub aging: Option<AgingPlan>,
+    /// Pictures of the face at each age (needs the aging): stage `render`.
+    pub render: Option<RenderPlan>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -373,6 +400,17 @@ impl Scene {
                 atlas,
             )?),
         };
+        let render = match (&raw.render, &aging) {
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(SceneError::Missing {
+                    path: path.to_owned(),
+                    key: "aging",
+                    reason: "the render stage draws the face at the ages the aging reports",
+                })
+            }
+            (Some(r), Some(_)) => Some(render_plan(path, r)?),
+        };
         if atlas_path.is_some() && face.landmarks_path.is_none() {
             return Err(SceneError::Missing {
                 path: path.to_owned(),
@@ -391,6 +429,7 @@ impl Scene {
             materials,
             expressions,
             aging,
+            render,
         })
     }
 
@@ -505,6 +544,48 @@ fn checked_number<'p>(
             })
         }
     }
+}
+
+fn render_plan(path: &Path, raw: &RawRender) -> Result<RenderPlan, SceneError> {
+    let number = checked_number(path);
+    let resolution = raw.texture_resolution.unwrap_or(1024);
+    number(
+        "render.texture_resolution",
+        resolution as f64,
+        &|v| (16.0..=8192.0).contains(&v),
+        "16 to 8192 texels",
+    )?;
+    let [width, height] = raw.panel_size.unwrap_or([512, 576]);
+    for side in [width, height] {
+        number(
+            "render.panel_size",
+            side as f64,
+            &|v| (16.0..=8192.0).contains(&v),
+            "[width, height], each 16 to 8192 pixels",
+        )?;
+    }
+    Ok(RenderPlan {
+        texture_resolution: resolution,
+        panel_width: width,
+        panel_height: height,
+        line_spacing_m: 1e-3
+            * number(
+                "render.line_spacing_mm",
+                raw.line_spacing_mm.unwrap_or(6.0),
+                &|v| (0.5..=100.0).contains(&v),
+                "0.5 to 100 mm",
+            )?,
+        colour: crate::render::layers::ColourLayers {
+            furrow_darkening: number(
+                "render.furrow_darkening",
+                raw.furrow_darkening.unwrap_or(0.35),
+                &|v| (0.0..=1.0).contains(&v),
+                "a fraction from 0 to 1",
+            )?,
+            age_tone: raw.age_tone.unwrap_or(true),
+            age_spots: raw.age_spots.unwrap_or(true),
+        },
+    })
 }
 
 fn aging_plan(

@@ -1,0 +1,426 @@
+//! Texture layers in the face's UV space (§4 of the paper): base colour, wrinkle height (bump),
+//! furrow shading and age colour, on a square grid of texels (row 0 at v = 1, as images are).
+//!
+//! **Wrinkle lines** are the muscle patches' transverse iso-lines carried onto the skin: every
+//! vertex tied to a muscle knows its patch parameters (u, v), so across a triangle whose three
+//! corners hang from the same muscle the fibre parameter s (v for linear muscles, u around
+//! sphincters) interpolates linearly. Its level sets s = k / N cross the fibres: they are the
+//! wrinkle lines (the compression that raises a wrinkle runs along the fibres), N chosen per
+//! muscle so that neighbouring lines lie `line_spacing_m` apart on the patch. A texel's distance to the nearest line is
+//! |s·N − round(s·N)| / (N·|∇s|) in metres (∇s the 3D gradient of s over the triangle).
+//! **Profile**: a furrow of depth A (the triangle's bulge d or permanent depth d_p, averaged to
+//! vertices and interpolated) and half-width b/2 (the band size): h(x) = −A·½(1 + cos(π·x/(b/2)))
+//! for |x| < b/2, 0 elsewhere. Height is 0 wherever no wrinkle line runs.
+
+use super::Texture;
+use crate::mesh::FaceMesh;
+use crate::muscles::{MusclesOutput, Tie};
+use nalgebra::{Point2, Point3, Vector2, Vector3};
+
+/// A square grid of texels over UV [0, 1]², row 0 at v = 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layer<T> {
+    pub resolution: usize,
+    pub texels: Vec<T>,
+}
+
+impl<T: Copy> Layer<T> {
+    pub fn filled(resolution: usize, value: T) -> Layer<T> {
+        Layer {
+            resolution,
+            texels: vec![value; resolution * resolution],
+        }
+    }
+
+    /// The UV coordinate of texel (x, y)'s centre.
+    pub fn texel_uv(&self, x: usize, y: usize) -> Point2<f64> {
+        let r = self.resolution as f64;
+        Point2::new((x as f64 + 0.5) / r, 1.0 - (y as f64 + 0.5) / r)
+    }
+}
+
+impl Layer<f32> {
+    /// Bilinear sample at `uv` (clamped to the grid).
+    pub fn sample(&self, uv: Point2<f64>) -> f64 {
+        let r = self.resolution;
+        let x = (uv.x * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
+        let y = ((1.0 - uv.y) * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(r - 1), (y0 + 1).min(r - 1));
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let at = |x: usize, y: usize| self.texels[y * r + x] as f64;
+        let top = at(x0, y0) * (1.0 - fx) + at(x1, y0) * fx;
+        let bottom = at(x0, y1) * (1.0 - fx) + at(x1, y1) * fx;
+        top * (1.0 - fy) + bottom * fy
+    }
+
+    /// ∂h/∂u and ∂h/∂v at `uv` by central differences one texel apart (per unit of UV).
+    pub fn gradient_uv(&self, uv: Point2<f64>) -> (f64, f64) {
+        let step = 1.0 / self.resolution as f64;
+        let du = Vector2::new(step, 0.0);
+        let dv = Vector2::new(0.0, step);
+        (
+            (self.sample(uv + du) - self.sample(uv - du)) / (2.0 * step),
+            (self.sample(uv + dv) - self.sample(uv - dv)) / (2.0 * step),
+        )
+    }
+}
+
+impl Layer<[f32; 3]> {
+    pub fn sample(&self, uv: Point2<f64>) -> [f32; 3] {
+        let r = self.resolution;
+        let x = (uv.x * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
+        let y = ((1.0 - uv.y) * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(r - 1), (y0 + 1).min(r - 1));
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let at = |x: usize, y: usize| self.texels[y * r + x];
+        std::array::from_fn(|k| {
+            let top = at(x0, y0)[k] * (1.0 - fx) + at(x1, y0)[k] * fx;
+            let bottom = at(x0, y1)[k] * (1.0 - fx) + at(x1, y1)[k] * fx;
+            top * (1.0 - fy) + bottom * fy
+        })
+    }
+}
+
+/// Calls `f(x, y, weights)` for every texel whose centre lies in the UV triangle `uv` (the
+/// rasterizer's fill rule, so a texel on a shared edge belongs to one triangle).
+pub fn for_each_texel(
+    uv: [Point2<f64>; 3],
+    resolution: usize,
+    mut f: impl FnMut(usize, usize, [f64; 3]),
+) {
+    let r = resolution as f64;
+    let [a, b, c] = uv.map(|p| Point2::new(p.x * r, (1.0 - p.y) * r));
+    let area = (b - a).perp(&(c - a));
+    if area.abs() < 1e-12 {
+        return;
+    }
+    let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
+    let x1 = (a.x.max(b.x).max(c.x).ceil().max(0.0) as usize).min(resolution);
+    let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as usize;
+    let y1 = (a.y.max(b.y).max(c.y).ceil().max(0.0) as usize).min(resolution);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = Point2::new(x as f64 + 0.5, y as f64 + 0.5);
+            let w = [
+                (c - b).perp(&(p - b)) / area,
+                (a - c).perp(&(p - c)) / area,
+                (b - a).perp(&(p - a)) / area,
+            ];
+            if super::inside(w, [a, b, c], area) {
+                f(x, y, w);
+            }
+        }
+    }
+}
+
+/// One triangle's wrinkle lines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriangleLines {
+    /// The parameter across the fibres at the corners (unwrapped around a sphincter's seam).
+    pub s: [f64; 3],
+    /// Lines per unit of s.
+    pub lines_per_unit: f64,
+    /// |∇s| over the triangle, 1/m.
+    pub gradient_per_m: f64,
+    /// Half the band size, m.
+    pub half_width_m: f64,
+}
+
+/// The wrinkle lines of every triangle (`None` where its corners do not all hang from one
+/// muscle); `band_m` is each triangle's band size, m.
+pub fn wrinkle_lines(
+    mesh: &FaceMesh,
+    muscles: &MusclesOutput,
+    band_m: &[f64],
+    line_spacing_m: f64,
+) -> Vec<Option<TriangleLines>> {
+    let lines_per_unit: Vec<f64> = muscles
+        .muscles
+        .iter()
+        .map(|m| {
+            let sphincter = m.kind == crate::anatomy::MuscleKind::Sphincter;
+            // The patch's length across its fibres, along the middle of the other parameter.
+            let point = |s: f64| {
+                if sphincter {
+                    m.patch.point(s, 0.5)
+                } else {
+                    m.patch.point(0.5, s)
+                }
+            };
+            let length: f64 = (0..32)
+                .map(|k| (point((k + 1) as f64 / 32.0) - point(k as f64 / 32.0)).norm())
+                .sum();
+            (length / line_spacing_m).round().max(1.0)
+        })
+        .collect();
+    mesh.triangle_vertices
+        .iter()
+        .zip(band_m)
+        .map(|(tri, &band)| {
+            let ties = tri.map(|v| muscles.ties[v.index()]);
+            let mut muscle = None;
+            let mut s = [0.0; 3];
+            for (k, tie) in ties.iter().enumerate() {
+                let Tie::Muscle {
+                    muscle: m, u, v, ..
+                } = *tie
+                else {
+                    return None;
+                };
+                if muscle.is_some_and(|first| first != m) {
+                    return None;
+                }
+                muscle = Some(m);
+                let sphincter =
+                    muscles.muscles[m.index()].kind == crate::anatomy::MuscleKind::Sphincter;
+                s[k] = if sphincter { u } else { v };
+            }
+            let m = muscle?;
+            if muscles.muscles[m.index()].kind == crate::anatomy::MuscleKind::Sphincter {
+                // u is periodic: bring the corners onto one side of the seam.
+                let lowest = s.iter().copied().fold(f64::INFINITY, f64::min);
+                for x in &mut s {
+                    if *x - lowest > 0.5 {
+                        *x -= 1.0;
+                    }
+                }
+            }
+            let p = tri.map(|v| mesh.vertex_positions_m[v.index()]);
+            let gradient = surface_gradient(p, s)?;
+            let g = gradient.norm();
+            (g > 0.0 && band > 0.0).then_some(TriangleLines {
+                s,
+                lines_per_unit: lines_per_unit[m.index()],
+                gradient_per_m: g,
+                half_width_m: 0.5 * band,
+            })
+        })
+        .collect()
+}
+
+/// The 3D gradient (in the triangle's plane) of a function linear over the triangle with corner
+/// values `f`, per metre; `None` for a degenerate triangle.
+pub fn surface_gradient(p: [Point3<f64>; 3], f: [f64; 3]) -> Option<Vector3<f64>> {
+    let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+    let (g11, g12, g22) = (e1.dot(&e1), e1.dot(&e2), e2.dot(&e2));
+    let det = g11 * g22 - g12 * g12;
+    if det <= 1e-30 * g11 * g22 {
+        return None;
+    }
+    let (d1, d2) = (f[1] - f[0], f[2] - f[0]);
+    let a = (g22 * d1 - g12 * d2) / det;
+    let b = (g11 * d2 - g12 * d1) / det;
+    Some(e1 * a + e2 * b)
+}
+
+/// The furrow's cross profile at distance `x_m` from its line: 1 on the line, 0 beyond `half`.
+pub fn furrow_profile(x_m: f64, half_width_m: f64) -> f64 {
+    let x = x_m.abs() / half_width_m;
+    if x >= 1.0 {
+        0.0
+    } else {
+        0.5 * (1.0 + (std::f64::consts::PI * x).cos())
+    }
+}
+
+/// Per-vertex values from per-triangle ones: the mean over the triangles that have lines.
+fn vertex_amplitudes(
+    mesh: &FaceMesh,
+    lines: &[Option<TriangleLines>],
+    per_triangle_m: &[f64],
+) -> Vec<f64> {
+    let mut sum = vec![0.0; mesh.vertex_count()];
+    let mut count = vec![0u32; mesh.vertex_count()];
+    for ((tri, line), value) in mesh.triangle_vertices.iter().zip(lines).zip(per_triangle_m) {
+        if line.is_some() {
+            for v in tri {
+                sum[v.index()] += value;
+                count[v.index()] += 1;
+            }
+        }
+    }
+    sum.iter()
+        .zip(&count)
+        .map(|(s, &n)| if n > 0 { s / n as f64 } else { 0.0 })
+        .collect()
+}
+
+/// The wrinkle height layer, m (≤ 0: furrows), for per-triangle amplitudes `amplitude_m`.
+pub fn height_layer(
+    mesh: &FaceMesh,
+    lines: &[Option<TriangleLines>],
+    amplitude_m: &[f64],
+    resolution: usize,
+) -> Layer<f32> {
+    let per_vertex = vertex_amplitudes(mesh, lines, amplitude_m);
+    let mut layer = Layer::filled(resolution, 0.0f32);
+    for (t, line) in lines.iter().enumerate() {
+        let Some(line) = line else { continue };
+        let corners = mesh.triangle_vertices[t].map(|v| per_vertex[v.index()]);
+        if corners.iter().all(|&a| a <= 0.0) {
+            continue;
+        }
+        let uv = mesh.corner_texcoords[t];
+        for_each_texel(uv, resolution, |x, y, w| {
+            let s = w[0] * line.s[0] + w[1] * line.s[1] + w[2] * line.s[2];
+            let phase = s * line.lines_per_unit;
+            let distance_m =
+                (phase - phase.round()).abs() / (line.lines_per_unit * line.gradient_per_m);
+            let amplitude = w[0] * corners[0] + w[1] * corners[1] + w[2] * corners[2];
+            let h = -amplitude * furrow_profile(distance_m, line.half_width_m);
+            let texel = &mut layer.texels[y * resolution + x];
+            *texel = texel.min(h as f32);
+        });
+    }
+    layer
+}
+
+/// Which layers go into the colour, and how strongly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ColourLayers {
+    /// Furrows darken the base by up to this fraction (at `FURROW_FULL_M` deep).
+    pub furrow_darkening: f64,
+    /// Uneven tone with age.
+    pub age_tone: bool,
+    /// Age spots (solar lentigines).
+    pub age_spots: bool,
+}
+
+/// Furrow depth at which the furrow shading is full, m.
+pub const FURROW_FULL_M: f64 = 0.2e-3;
+
+/// A deterministic hash of a lattice point to [0, 1) (splitmix64).
+fn hash01(x: i64, y: i64, seed: u64) -> f64 {
+    let mut z = (x as u64)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F))
+        .wrapping_add(seed.wrapping_mul(0x1656_67B1_9E37_79F9));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Smooth value noise in [0, 1) with `cells` lattice cells across UV.
+fn value_noise(uv: Point2<f64>, cells: f64, seed: u64) -> f64 {
+    let (x, y) = (uv.x * cells, uv.y * cells);
+    let (ix, iy) = (x.floor(), y.floor());
+    let (fx, fy) = (x - ix, y - iy);
+    let smooth = |t: f64| t * t * (3.0 - 2.0 * t);
+    let (sx, sy) = (smooth(fx), smooth(fy));
+    let (ix, iy) = (ix as i64, iy as i64);
+    let n00 = hash01(ix, iy, seed);
+    let n10 = hash01(ix + 1, iy, seed);
+    let n01 = hash01(ix, iy + 1, seed);
+    let n11 = hash01(ix + 1, iy + 1, seed);
+    let top = n00 + (n10 - n00) * sx;
+    let bottom = n01 + (n11 - n01) * sx;
+    top + (bottom - top) * sy
+}
+
+/// Procedural skin, linear RGB: a base tone, blotchy redness and dark pores.
+fn procedural_skin(uv: Point2<f64>) -> [f32; 3] {
+    let base = [0.60f64, 0.44, 0.37];
+    let blotch = value_noise(uv, 9.0, 1) - 0.5;
+    let fine = value_noise(uv, 60.0, 2) - 0.5;
+    let pore = value_noise(uv, 420.0, 3);
+    let pore_dark = if pore > 0.82 {
+        0.10 * (pore - 0.82) / 0.18
+    } else {
+        0.0
+    };
+    let shade = 1.0 + 0.06 * fine - pore_dark;
+    [
+        (base[0] * (1.0 + 0.08 * blotch) * shade) as f32,
+        (base[1] * (1.0 - 0.04 * blotch) * shade) as f32,
+        (base[2] * (1.0 - 0.04 * blotch) * shade) as f32,
+    ]
+}
+
+/// The base colour: the face's texture resampled, or procedural skin without one.
+pub fn base_colour(texture: Option<&Texture>, resolution: usize) -> Layer<[f32; 3]> {
+    let mut layer = Layer::filled(resolution, [0.0f32; 3]);
+    for y in 0..resolution {
+        for x in 0..resolution {
+            let uv = layer.texel_uv(x, y);
+            layer.texels[y * resolution + x] = match texture {
+                Some(t) => t.sample(uv),
+                None => procedural_skin(uv),
+            };
+        }
+    }
+    layer
+}
+
+/// How much the age layers show at `age_years`: 0 up to 30, rising to 1 at 80.
+pub fn age_strength(age_years: f64) -> f64 {
+    ((age_years - 30.0) / 50.0).clamp(0.0, 1.0)
+}
+
+/// The albedo: the base with the furrows darkened and the age layers over it.
+pub fn compose_albedo(
+    base: &Layer<[f32; 3]>,
+    height: &Layer<f32>,
+    layers: &ColourLayers,
+    age_years: f64,
+) -> Layer<[f32; 3]> {
+    let r = base.resolution;
+    let strength = age_strength(age_years);
+    let mut out = base.clone();
+    for y in 0..r {
+        for x in 0..r {
+            let uv = base.texel_uv(x, y);
+            let mut c = base.texels[y * r + x].map(f64::from);
+            let depth = -(height.sample(uv));
+            let furrow = 1.0 - layers.furrow_darkening * (depth / FURROW_FULL_M).clamp(0.0, 1.0);
+            for k in &mut c {
+                *k *= furrow;
+            }
+            if layers.age_tone && strength > 0.0 {
+                // Mottled, sallower tone: low-frequency variation and less red and blue.
+                let mottle = value_noise(uv, 14.0, 7) - 0.5;
+                let tint = [1.0, 0.97, 0.92];
+                for (k, t) in c.iter_mut().zip(tint) {
+                    *k *= 1.0 + strength * (0.16 * mottle + (t - 1.0));
+                }
+            }
+            if layers.age_spots && strength > 0.0 {
+                let spot = age_spot(uv, strength);
+                let brown = [0.30, 0.19, 0.11];
+                for (k, b) in c.iter_mut().zip(brown) {
+                    *k = *k * (1.0 - spot) + b * spot;
+                }
+            }
+            out.texels[y * r + x] = c.map(|v| v as f32);
+        }
+    }
+    out
+}
+
+/// Coverage of an age spot at `uv` (0 none, up to 0.55): a sparse lattice of soft discs, more of
+/// them with age.
+fn age_spot(uv: Point2<f64>, strength: f64) -> f64 {
+    let cells = 64.0;
+    let (cx, cy) = ((uv.x * cells).floor() as i64, (uv.y * cells).floor() as i64);
+    let mut coverage = 0.0f64;
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            let (x, y) = (cx + dx, cy + dy);
+            if hash01(x, y, 11) >= 0.10 * strength {
+                continue;
+            }
+            let centre = Point2::new(
+                (x as f64 + hash01(x, y, 12)) / cells,
+                (y as f64 + hash01(x, y, 13)) / cells,
+            );
+            let radius = (0.15 + 0.25 * hash01(x, y, 14)) / cells;
+            let d = (uv - centre).norm() / radius;
+            if d < 1.0 {
+                coverage = coverage.max(0.55 * (1.0 - d * d));
+            }
+        }
+    }
+    coverage
+}

@@ -1,0 +1,170 @@
+//! The render stage's pieces: the rasterizer's coverage, the bump layer, bump-mapped normals
+//! against the analytic tilt, and repeatable pictures.
+
+mod common;
+
+use common::*;
+use nalgebra::{Point2, Point3, Vector3};
+use skinage::render::layers::{self, furrow_profile, Layer};
+use skinage::render::shade::{bumped_normal, SurfaceFrames};
+use skinage::render::{Camera, Canvas};
+
+#[test]
+fn the_rasterizer_covers_exactly_the_pixels_whose_centres_lie_in_the_triangle() {
+    // A 10 × 10 picture of the square [0, 10]² m at one pixel per metre: world (x, y) is pixel
+    // (x, 10 − y). No pixel centre lies on an edge of this triangle.
+    let camera = Camera::framing(
+        Point3::new(0.0, 0.0, 0.0),
+        Point3::new(10.0, 10.0, 0.0),
+        0.0,
+        10,
+        10,
+        1.0,
+    );
+    let pixels = [(1.2, 1.1), (8.7, 1.3), (1.4, 8.9)];
+    let world = pixels.map(|(x, y)| Point3::new(x, 10.0 - y, 0.0));
+    let mut canvas = Canvas::new(10, 10, [0.0; 3]);
+    canvas.draw_triangles(&camera, &[world], |_| [1.0; 3]);
+    let drawn = canvas.downsample(1);
+    let cross = |a: (f64, f64), b: (f64, f64), p: (f64, f64)| {
+        (b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)
+    };
+    let mut covered = 0;
+    for y in 0..10u32 {
+        for x in 0..10u32 {
+            let p = (x as f64 + 0.5, y as f64 + 0.5);
+            let signs = [
+                cross(pixels[0], pixels[1], p),
+                cross(pixels[1], pixels[2], p),
+                cross(pixels[2], pixels[0], p),
+            ];
+            let inside = signs.iter().all(|&s| s > 0.0) || signs.iter().all(|&s| s < 0.0);
+            let lit = drawn.get_pixel(x, y).0 == [255, 255, 255];
+            assert_eq!(lit, inside, "pixel ({x}, {y})");
+            covered += inside as usize;
+        }
+    }
+    assert!(covered > 20, "{covered}");
+}
+
+/// A flat 20 mm square in z = 0 whose UVs are its coordinates over 20 mm.
+fn flat_square() -> skinage::mesh::FaceMesh {
+    let obj = "v 0 0 0\nv 0.02 0 0\nv 0.02 0.02 0\nv 0 0.02 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
+    skinage::mesh::parse_obj(
+        std::path::Path::new("square.obj"),
+        obj,
+        skinage::mesh::LoadOptions {
+            unit: skinage::mesh::LengthUnit::M,
+            scale: 1.0,
+        },
+    )
+    .unwrap()
+    .0
+}
+
+#[test]
+fn a_wrinkle_of_known_depth_tilts_the_normal_by_its_slope() {
+    let mesh = flat_square();
+    let positions = mesh.vertex_positions_m.clone();
+    let frames = SurfaceFrames::new(&mesh, &positions);
+    // ∇u = x̂ / 20 mm, ∇v = ŷ / 20 mm.
+    for j in 0..4 {
+        assert!((frames.grad_u[j] - Vector3::new(50.0, 0.0, 0.0)).norm() < 1e-9);
+        assert!((frames.grad_v[j] - Vector3::new(0.0, 50.0, 0.0)).norm() < 1e-9);
+    }
+    // A furrow along y at x = 10 mm: depth 100 µm, half-width 1 mm.
+    let (depth, half, line_x) = (100e-6, 1e-3, 0.01);
+    let resolution = 4096;
+    let mut height = Layer::filled(resolution, 0.0f32);
+    for y in 0..resolution {
+        for x in 0..resolution {
+            let uv = height.texel_uv(x, y);
+            height.texels[y * resolution + x] =
+                (-depth * furrow_profile(uv.x * 0.02 - line_x, half)) as f32;
+        }
+    }
+    let normal_at = |x_m: f64| {
+        bumped_normal(
+            Vector3::z(),
+            frames.grad_u[0],
+            frames.grad_v[0],
+            &height,
+            Point2::new(x_m / 0.02, 0.5),
+        )
+    };
+    // Steepest at half the half-width: slope d·π/(2w); the normal tilts by atan of it, toward
+    // the furrow's centre line (the furrow's wall faces it): z = h(x) has normal (−h', 0, 1).
+    let steepest = depth * std::f64::consts::PI / (2.0 * half);
+    let n = normal_at(line_x + 0.5 * half);
+    let tilt = n.z.acos();
+    assert!(
+        (tilt - steepest.atan()).abs() < 0.01 * steepest.atan(),
+        "tilt {tilt} vs {}",
+        steepest.atan()
+    );
+    assert!(n.x < 0.0 && n.y.abs() < 1e-9);
+    // On the line and far from it the surface is level.
+    assert!(normal_at(line_x).z > 1.0 - 1e-6);
+    assert_eq!(normal_at(line_x + 3.0 * half), Vector3::z());
+}
+
+#[test]
+fn the_bump_layer_is_zero_where_no_wrinkle_line_runs() {
+    let scene = scene_until_muscles("canonical_refined.toml");
+    let products = skinage::pipeline::run_products(&scene).unwrap();
+    let mesh = &products.face;
+    let muscles = products.muscles.as_ref().unwrap();
+    let band = vec![2e-3; mesh.triangle_count()];
+    let lines = layers::wrinkle_lines(mesh, muscles, &band, 6e-3);
+    let with_lines = lines.iter().filter(|l| l.is_some()).count();
+    assert!(with_lines > 500, "{with_lines}");
+    // A 100 µm amplitude on every triangle: only the ones with lines may carry height.
+    let amplitude = vec![100e-6; mesh.triangle_count()];
+    let resolution = 512;
+    let height = layers::height_layer(mesh, &lines, &amplitude, resolution);
+    let mut over_lines = vec![false; resolution * resolution];
+    for (t, line) in lines.iter().enumerate() {
+        if line.is_some() {
+            layers::for_each_texel(mesh.corner_texcoords[t], resolution, |x, y, _| {
+                over_lines[y * resolution + x] = true;
+            });
+        }
+    }
+    let mut furrowed = 0;
+    for (h, over) in height.texels.iter().zip(&over_lines) {
+        if !over {
+            assert_eq!(*h, 0.0);
+        } else if *h < 0.0 {
+            furrowed += 1;
+        }
+        assert!(*h <= 0.0 && *h >= -100e-6);
+    }
+    assert!(furrowed > 1000, "{furrowed}");
+}
+
+#[test]
+fn two_renders_of_the_same_inputs_are_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(pipelines().join("aging.toml"))
+        .unwrap()
+        .replace("subdivision = 2", "subdivision = 0")
+        .replace(
+            "texture_resolution = 1024",
+            "texture_resolution = 256\npanel_size = [128, 144]",
+        );
+    let path = pipelines().join("aging.toml");
+    let scene = skinage::scene::Scene::parse(&path, text.into_bytes()).unwrap();
+    let first = skinage::pipeline::run_products(&scene).unwrap();
+    let second = skinage::pipeline::run_products(&scene).unwrap();
+    let (a, b) = (first.render.unwrap(), second.render.unwrap());
+    assert_eq!(a.images.len(), 4 * 3 + 1);
+    assert_eq!(a, b);
+    // The wrinkles deepen with age: the height layer at 70 holds deeper furrows than at 30.
+    let deepest = |name: &str| match &a.images.iter().find(|i| i.name == name).unwrap().pixels {
+        skinage::pipeline::Pixels::Grey16 { values, .. } => *values.iter().max().unwrap(),
+        _ => panic!("{name} is not a height layer"),
+    };
+    assert_eq!(deepest("height.age20"), 0);
+    assert!(deepest("height.age70") > deepest("height.age30"));
+    drop(dir);
+}
