@@ -35,7 +35,152 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             verify,
             export,
         } => inspect_command(&run, json, verify, export.as_deref()),
+        Command::Reproduce { run } => reproduce_command(&run),
+        Command::Diff { a, b } => diff_command(&a, &b),
+        Command::Golden {
+            action,
+            pipelines,
+            golden,
+        } => golden_command(action, &pipelines, &golden),
     }
+}
+
+fn reproduce_command(path: &Path) -> Result<Outcome> {
+    let run = record::read_run(path)?;
+    let workspace = tempfile::tempdir().context("cannot make a folder for the run's inputs")?;
+    let stages = crate::runs::reproduce::reproduce(&run, workspace.path())?;
+    for stage in &stages {
+        println!("{:<24} {}", stage.name, stage.verdict.describe());
+    }
+    match stages
+        .iter()
+        .find(|s| s.verdict != crate::runs::StageVerdict::Same)
+    {
+        None => {
+            println!(
+                "reproduced: {} stage(s), every key and output hash matches",
+                stages.len()
+            );
+            Ok(Outcome::Success)
+        }
+        Some(first) => {
+            eprintln!(
+                "{}: not reproduced: first difference at stage `{}` ({})",
+                path.display(),
+                first.name,
+                first.verdict.describe()
+            );
+            Ok(Outcome::DifferenceFound)
+        }
+    }
+}
+
+fn diff_command(a: &Path, b: &Path) -> Result<Outcome> {
+    let (run_a, run_b) = (record::read_run(a)?, record::read_run(b)?);
+    let stages = crate::runs::diff::diff_runs(&run_a, &run_b);
+    for stage in &stages {
+        println!("{:<24} {}", stage.name, stage.verdict.describe());
+        for detail in &stage.details {
+            println!("    {detail}");
+        }
+    }
+    match stages
+        .iter()
+        .find(|s| s.verdict != crate::runs::StageVerdict::Same)
+    {
+        None => {
+            println!("identical: {} stage(s)", stages.len());
+            Ok(Outcome::Success)
+        }
+        Some(first) => {
+            println!(
+                "first difference: stage `{}` ({})",
+                first.name,
+                first.verdict.describe()
+            );
+            Ok(Outcome::DifferenceFound)
+        }
+    }
+}
+
+fn golden_command(
+    action: crate::cli::GoldenAction,
+    pipelines: &Path,
+    golden_dir: &Path,
+) -> Result<Outcome> {
+    use crate::runs::golden;
+    let scenes = golden::golden_scenes(pipelines)?;
+    if scenes.is_empty() {
+        bail!("{}: no scene is marked golden = true", pipelines.display());
+    }
+    let mut outcome = Outcome::Success;
+    for scene in &scenes {
+        let path = golden::golden_path(golden_dir, &scene.name);
+        let actual = golden::golden_of(scene)?;
+        let expected = match golden::Golden::load(&path) {
+            Ok(g) => Some(g),
+            Err(golden::GoldenError::Unreadable { source, .. })
+                if source.kind() == std::io::ErrorKind::NotFound =>
+            {
+                None
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let changes: Vec<(String, crate::runs::StageVerdict)> = match &expected {
+            Some(expected) => golden::compare(expected, &actual)
+                .into_iter()
+                .filter(|(_, v)| *v != crate::runs::StageVerdict::Same)
+                .collect(),
+            None => actual
+                .stages
+                .iter()
+                .map(|(n, _)| (n.clone(), crate::runs::StageVerdict::Missing))
+                .collect(),
+        };
+        match action {
+            crate::cli::GoldenAction::Check => {
+                if expected.is_none() {
+                    return Err(golden::GoldenError::Missing {
+                        path,
+                        scene: scene.name.clone(),
+                    }
+                    .into());
+                }
+                if changes.is_empty() {
+                    println!(
+                        "{}: golden ok ({} stage(s))",
+                        scene.name,
+                        actual.stages.len()
+                    );
+                } else {
+                    outcome = Outcome::DifferenceFound;
+                    for (name, verdict) in &changes {
+                        eprintln!(
+                            "{}: stage `{name}` {} (golden file {})",
+                            scene.name,
+                            verdict.describe(),
+                            path.display()
+                        );
+                    }
+                }
+            }
+            crate::cli::GoldenAction::Update => {
+                golden::write_golden(&path, &actual)?;
+                if expected.is_none() {
+                    println!("{}: new golden file", scene.name);
+                } else if changes.is_empty() {
+                    println!("{}: unchanged ({})", scene.name, path.display());
+                }
+                if expected.is_some() {
+                    for (name, verdict) in &changes {
+                        println!("{}: stage `{name}` {}", scene.name, verdict.describe());
+                    }
+                }
+                println!("wrote {}", path.display());
+            }
+        }
+    }
+    Ok(outcome)
 }
 
 fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {

@@ -49,6 +49,14 @@ pub struct FaceOverride {
     pub landmarks: Option<PathBuf>,
 }
 
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum GoldenAction {
+    /// Compare every golden scene's stage hashes with golden/<scene>.json (exit 1 on a change).
+    Check,
+    /// Rewrite golden/<scene>.json from fresh runs and print what changed.
+    Update,
+}
+
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run a scene through every stage and write one self-contained .mcap.
@@ -87,5 +95,24 @@ pub enum Command {
         /// Write each stage's recorded mesh as OBJ into this folder.
         #[arg(long)]
         export: Option<PathBuf>,
+    },
+    /// Re-execute a run from its own attachments; exit 0 only when every stage key and output
+    /// hash matches, else 1 naming the first stage that differs.
+    Reproduce {
+        /// A run file written by `skinage run`.
+        run: PathBuf,
+    },
+    /// Compare two runs stage by stage (exit 0 identical, 1 different).
+    Diff { a: PathBuf, b: PathBuf },
+    /// Guard the golden scenes of pipelines/ with their per-stage hashes in golden/.
+    Golden {
+        #[arg(value_enum)]
+        action: GoldenAction,
+        /// Folder of scene files.
+        #[arg(long, default_value = "pipelines")]
+        pipelines: PathBuf,
+        /// Folder of golden files.
+        #[arg(long, default_value = "golden")]
+        golden: PathBuf,
     },
 }

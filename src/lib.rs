@@ -38,5 +38,6 @@ pub mod muscles;
 pub mod pipeline;
 pub mod record;
 pub mod render;
+pub mod runs;
 pub mod scene;
 pub mod skin;

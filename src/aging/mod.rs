@@ -322,6 +322,19 @@ impl CanonicalEncode for AgeDepth {
 }
 
 impl AgeDepth {
+    /// Decodes canonical bytes from an untrusted source (counts checked before allocating).
+    pub fn from_canonical(bytes: &[u8]) -> Result<AgeDepth, crate::record::DecodeError> {
+        let mut r = crate::record::CanonicalReader::new(bytes, AGE_DEPTH_FORMAT)?;
+        let age_years = r.f64()?;
+        let n = r.count(8)?;
+        let mut depth_m = Vec::with_capacity(n);
+        for _ in 0..n {
+            depth_m.push(r.f64()?);
+        }
+        r.finish()?;
+        Ok(AgeDepth { age_years, depth_m })
+    }
+
     /// The record instance of this age: `age70` (`age72.5` for a fractional age).
     pub fn instance_name(&self) -> String {
         format!("age{}", self.age_years)

@@ -44,6 +44,14 @@
 //! active_margin_mm = 25
 //! repertoire = [ { expression = "smile", per_day = 40, hold_s = 1.5 } ]
 //!
+//! [render]                  # optional (needs [aging]): stage `render`
+//! texture_resolution = 1024 # texels per side of the UV layers
+//! panel_size = [512, 576]   # each view, pixels
+//! line_spacing_mm = 6       # between neighbouring wrinkle lines on a muscle
+//! furrow_darkening = 0.35   # furrows darken the colour by up to this fraction
+//! age_tone = true           # uneven, sallower tone with age
+//! age_spots = true          # age spots
+//!
 //! [materials.forehead]      # optional overrides per region (see skin::material for the defaults)
 //! e1_mpa = 0.1
 //! ```
@@ -267,6 +275,16 @@ pub enum SceneError {
     },
 }
 
+/// Where a scene's input files are.
+#[derive(Debug, Clone, Copy)]
+pub enum InputFiles<'a> {
+    /// At the paths the scene names, relative to the scene file.
+    BesideScene,
+    /// By role (`face.mesh`, `aging.trends`, …, the run file's attachment names), whatever the
+    /// scene names; a missing optional one (the texture) is left out.
+    ByRole(&'a std::collections::BTreeMap<String, PathBuf>),
+}
+
 fn valid_name(name: &str) -> bool {
     (1..=64).contains(&name.len())
         && name
@@ -286,6 +304,15 @@ impl Scene {
 
     /// Validates scene text; relative file names resolve against `path`'s folder.
     pub fn parse(path: &Path, bytes: Vec<u8>) -> Result<Scene, SceneError> {
+        Scene::parse_with_files(path, bytes, InputFiles::BesideScene)
+    }
+
+    /// Validates scene text, its input files found as `files` says.
+    pub fn parse_with_files(
+        path: &Path,
+        bytes: Vec<u8>,
+        files: InputFiles<'_>,
+    ) -> Result<Scene, SceneError> {
         let text = std::str::from_utf8(&bytes).map_err(|_| SceneError::Syntax {
             path: path.to_owned(),
             message: "the scene file is not UTF-8 text".into(),
@@ -324,17 +351,31 @@ impl Scene {
             ));
         }
         let folder = path.parent().unwrap_or(Path::new(""));
+        let resolve_optional =
+            |key: &'static str, file: &Path| -> Result<Option<PathBuf>, SceneError> {
+                let resolved = match files {
+                    InputFiles::BesideScene => folder.join(file),
+                    InputFiles::ByRole(by_role) => match by_role.get(key) {
+                        Some(p) => p.clone(),
+                        None => return Ok(None),
+                    },
+                };
+                if resolved.is_file() {
+                    Ok(Some(resolved))
+                } else {
+                    Err(SceneError::MissingFile {
+                        path: path.to_owned(),
+                        key,
+                        file: resolved,
+                    })
+                }
+            };
         let resolve = |key: &'static str, file: &Path| -> Result<PathBuf, SceneError> {
-            let resolved = folder.join(file);
-            if resolved.is_file() {
-                Ok(resolved)
-            } else {
-                Err(SceneError::MissingFile {
-                    path: path.to_owned(),
-                    key,
-                    file: resolved,
-                })
-            }
+            resolve_optional(key, file)?.ok_or_else(|| SceneError::MissingFile {
+                path: path.to_owned(),
+                key,
+                file: PathBuf::from(format!("<no `{key}` among the given files>")),
+            })
         };
         let face = FaceSpec {
             mesh_path: resolve("face.mesh", &raw.face.mesh)?,
@@ -342,8 +383,9 @@ impl Scene {
                 .face
                 .texture
                 .as_deref()
-                .map(|t| resolve("face.texture", t))
-                .transpose()?,
+                .map(|t| resolve_optional("face.texture", t))
+                .transpose()?
+                .flatten(),
             landmarks_path: raw
                 .face
                 .landmarks
