@@ -36,6 +36,19 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             export,
         } => inspect_command(&run, json, verify, export.as_deref()),
         Command::Reproduce { run } => reproduce_command(&run),
+        Command::Batch {
+            scene,
+            faces,
+            out,
+            jobs,
+            shard,
+        } => batch_command(&Scene::load(&scene)?, &faces, &out, jobs, shard),
+        Command::SynthFaces { count, seed, out } => {
+            let written = crate::synth::write_dataset(&out, count, seed)
+                .with_context(|| format!("cannot write the faces into {}", out.display()))?;
+            println!("wrote {} faces into {}", written.len(), out.display());
+            Ok(Outcome::Success)
+        }
         Command::Diff { a, b } => diff_command(&a, &b),
         Command::Golden {
             action,
@@ -43,6 +56,86 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             golden,
         } => golden_command(action, &pipelines, &golden),
     }
+}
+
+fn batch_command(
+    scene: &Scene,
+    faces_dir: &Path,
+    out: &Path,
+    jobs: Option<usize>,
+    shard: crate::batch::Shard,
+) -> Result<Outcome> {
+    use std::io::IsTerminal;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let faces = crate::batch::dataset_faces(faces_dir, shard)
+        .with_context(|| format!("{}: cannot list the faces", faces_dir.display()))?;
+    if faces.is_empty() {
+        bail!("{}: no .obj faces in this shard", faces_dir.display());
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let pool = thread_pool(jobs)?;
+    let done = AtomicUsize::new(0);
+    let terminal = std::io::stderr().is_terminal();
+    let total = faces.len();
+    let progress = |r: &crate::batch::FaceResult| {
+        let k = done.fetch_add(1, Ordering::SeqCst) + 1;
+        let status = match &r.status {
+            crate::batch::FaceStatus::Ran => "ok".to_owned(),
+            crate::batch::FaceStatus::Reused => "reused".to_owned(),
+            crate::batch::FaceStatus::Failed(e) => format!("failed: {e}"),
+        };
+        if terminal {
+            eprint!(
+                "\r\x1b[2K[{k}/{total}] {} {status} ({:.1} s)",
+                r.face, r.wall_s
+            );
+            if k == total {
+                eprintln!();
+            }
+        } else {
+            eprintln!("[{k}/{total}] {} {status} ({:.1} s)", r.face, r.wall_s);
+        }
+    };
+    let results = pool.install(|| crate::batch::run_batch(scene, &faces, out, &progress));
+    for (name, text) in [
+        (
+            "manifest.json",
+            crate::batch::manifest_json(scene, &results),
+        ),
+        ("manifest.csv", crate::batch::manifest_csv(&results)),
+    ] {
+        let path = out.join(name);
+        record::write_file_atomically(&path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    let failed: Vec<&crate::batch::FaceResult> = results
+        .iter()
+        .filter(|r| matches!(r.status, crate::batch::FaceStatus::Failed(_)))
+        .collect();
+    println!(
+        "{} face(s): {} ran, {} reused, {} failed; manifest in {}",
+        results.len(),
+        results
+            .iter()
+            .filter(|r| r.status == crate::batch::FaceStatus::Ran)
+            .count(),
+        results
+            .iter()
+            .filter(|r| r.status == crate::batch::FaceStatus::Reused)
+            .count(),
+        failed.len(),
+        out.display()
+    );
+    for r in &failed {
+        if let crate::batch::FaceStatus::Failed(e) = &r.status {
+            eprintln!("{}: {e}", faces_dir.join(&r.face).display());
+        }
+    }
+    Ok(if failed.is_empty() {
+        Outcome::Success
+    } else {
+        Outcome::DifferenceFound
+    })
 }
 
 fn reproduce_command(path: &Path) -> Result<Outcome> {

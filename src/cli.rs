@@ -102,6 +102,33 @@ pub enum Command {
         /// A run file written by `skinage run`.
         run: PathBuf,
     },
+    /// Run every face of a folder through a scene: one run file per face and a manifest
+    /// (manifest.json, manifest.csv); exit 1 when some face failed (the others still run).
+    Batch {
+        /// Scene file (TOML); its face is replaced by each face of the folder.
+        scene: PathBuf,
+        /// Folder of OBJ faces, each with <stem>.landmarks.toml beside it.
+        #[arg(long)]
+        faces: PathBuf,
+        /// Folder for the run files and the manifest.
+        #[arg(long)]
+        out: PathBuf,
+        /// Faces run at once (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Take the faces whose index is I modulo N (I/N), to share a dataset between machines.
+        #[arg(long, default_value = "0/1")]
+        shard: crate::batch::Shard,
+    },
+    /// Write a dataset of synthetic faces (MediaPipe topology, each with its landmark file).
+    SynthFaces {
+        #[arg(long)]
+        count: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Compare two runs stage by stage (exit 0 identical, 1 different).
     Diff { a: PathBuf, b: PathBuf },
     /// Guard the golden scenes of pipelines/ with their per-stage hashes in golden/.

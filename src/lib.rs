@@ -31,6 +31,7 @@
 pub mod aging;
 pub mod anatomy;
 pub mod app;
+pub mod batch;
 pub mod cli;
 pub mod geometry;
 pub mod mesh;
@@ -41,3 +42,4 @@ pub mod render;
 pub mod runs;
 pub mod scene;
 pub mod skin;
+pub mod synth;

@@ -126,7 +126,7 @@ fn read_input(path: &Path) -> Result<Vec<u8>, PipelineError> {
 }
 
 /// The run's input files, each as an attachment named by its role.
-fn input_attachments(scene: &Scene) -> Result<Vec<InputAttachment>, PipelineError> {
+pub fn input_attachments(scene: &Scene) -> Result<Vec<InputAttachment>, PipelineError> {
     let mut attachments = vec![
         InputAttachment {
             name: "scene".into(),
