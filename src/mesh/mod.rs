@@ -218,6 +218,25 @@ impl FaceMesh {
     /// Unit vertex normals: the area-weighted sum of the normals of the triangles around each
     /// vertex (outward for the counter-clockwise winding of the files). A vertex whose triangles
     /// cancel out gets +Z, the direction every shipped face looks.
+    /// Per-vertex means of per-triangle values over the triangles `counted` accepts (0 at a
+    /// vertex with none).
+    pub fn vertex_means(&self, per_triangle: &[f64], counted: impl Fn(usize) -> bool) -> Vec<f64> {
+        let mut sum = vec![0.0; self.vertex_count()];
+        let mut count = vec![0u32; self.vertex_count()];
+        for (t, (tri, value)) in self.triangle_vertices.iter().zip(per_triangle).enumerate() {
+            if counted(t) {
+                for v in tri {
+                    sum[v.index()] += value;
+                    count[v.index()] += 1;
+                }
+            }
+        }
+        sum.iter()
+            .zip(&count)
+            .map(|(s, &n)| if n > 0 { s / n as f64 } else { 0.0 })
+            .collect()
+    }
+
     pub fn vertex_normals(&self) -> Vec<Vector3<f64>> {
         let mut sums = vec![Vector3::zeros(); self.vertex_count()];
         for t in 0..self.triangle_count() {

@@ -35,18 +35,7 @@ pub fn expression_parameters_bytes(
 
 /// Per-vertex values from per-triangle ones: the mean over the triangles around each vertex.
 pub(super) fn vertex_average(mesh: &FaceMesh, per_triangle: &[f64]) -> Vec<f64> {
-    let mut sum = vec![0.0; mesh.vertex_count()];
-    let mut count = vec![0u32; mesh.vertex_count()];
-    for (tri, value) in mesh.triangle_vertices.iter().zip(per_triangle) {
-        for v in tri {
-            sum[v.index()] += value;
-            count[v.index()] += 1;
-        }
-    }
-    sum.iter()
-        .zip(&count)
-        .map(|(s, &n)| if n > 0 { s / n as f64 } else { 0.0 })
-        .collect()
+    mesh.vertex_means(per_triangle, |_| true)
 }
 
 pub(super) fn frame_view(

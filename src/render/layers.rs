@@ -91,28 +91,8 @@ pub fn for_each_texel(
     mut f: impl FnMut(usize, usize, [f64; 3]),
 ) {
     let r = resolution as f64;
-    let [a, b, c] = uv.map(|p| Point2::new(p.x * r, (1.0 - p.y) * r));
-    let area = (b - a).perp(&(c - a));
-    if area.abs() < 1e-12 {
-        return;
-    }
-    let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
-    let x1 = (a.x.max(b.x).max(c.x).ceil().max(0.0) as usize).min(resolution);
-    let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as usize;
-    let y1 = (a.y.max(b.y).max(c.y).ceil().max(0.0) as usize).min(resolution);
-    for y in y0..y1 {
-        for x in x0..x1 {
-            let p = Point2::new(x as f64 + 0.5, y as f64 + 0.5);
-            let w = [
-                (c - b).perp(&(p - b)) / area,
-                (a - c).perp(&(p - c)) / area,
-                (b - a).perp(&(p - a)) / area,
-            ];
-            if super::inside(w, [a, b, c], area) {
-                f(x, y, w);
-            }
-        }
-    }
+    let pixels = uv.map(|p| Point2::new(p.x * r, (1.0 - p.y) * r));
+    super::for_each_covered_pixel(pixels, resolution, resolution, &mut f);
 }
 
 /// One triangle's wrinkle lines.
@@ -225,28 +205,6 @@ pub fn furrow_profile(x_m: f64, half_width_m: f64) -> f64 {
     }
 }
 
-/// Per-vertex values from per-triangle ones: the mean over the triangles that have lines.
-fn vertex_amplitudes(
-    mesh: &FaceMesh,
-    lines: &[Option<TriangleLines>],
-    per_triangle_m: &[f64],
-) -> Vec<f64> {
-    let mut sum = vec![0.0; mesh.vertex_count()];
-    let mut count = vec![0u32; mesh.vertex_count()];
-    for ((tri, line), value) in mesh.triangle_vertices.iter().zip(lines).zip(per_triangle_m) {
-        if line.is_some() {
-            for v in tri {
-                sum[v.index()] += value;
-                count[v.index()] += 1;
-            }
-        }
-    }
-    sum.iter()
-        .zip(&count)
-        .map(|(s, &n)| if n > 0 { s / n as f64 } else { 0.0 })
-        .collect()
-}
-
 /// The wrinkle height layer, m (≤ 0: furrows), for per-triangle amplitudes `amplitude_m`.
 pub fn height_layer(
     mesh: &FaceMesh,
@@ -254,7 +212,9 @@ pub fn height_layer(
     amplitude_m: &[f64],
     resolution: usize,
 ) -> Layer<f32> {
-    let per_vertex = vertex_amplitudes(mesh, lines, amplitude_m);
+    // Amplitudes averaged to the vertices over the triangles with lines, so they fade
+    // smoothly along a line instead of stepping at every triangle.
+    let per_vertex = mesh.vertex_means(amplitude_m, |t| lines[t].is_some());
     let mut layer = Layer::filled(resolution, 0.0f32);
     for (t, line) in lines.iter().enumerate() {
         let Some(line) = line else { continue };

@@ -171,41 +171,23 @@ impl Canvas {
             let [a, b, c] = projected.map(|q| q.pixel);
             let [za, zb, zc] = projected.map(|q| q.depth);
             let inv_w = projected.map(|q| q.inv_w);
-            let area = (b - a).perp(&(c - a));
-            if area.abs() < 1e-12 {
-                continue;
-            }
-            let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
-            let x1 = (a.x.max(b.x).max(c.x).ceil() as usize).min(self.width);
-            let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as usize;
-            let y1 = (a.y.max(b.y).max(c.y).ceil() as usize).min(self.height);
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let p = Point2::new(x as f64 + 0.5, y as f64 + 0.5);
-                    let w = [
-                        (c - b).perp(&(p - b)) / area,
-                        (a - c).perp(&(p - c)) / area,
-                        (b - a).perp(&(p - a)) / area,
-                    ];
-                    if !inside(w, [a, b, c], area) {
-                        continue;
-                    }
-                    let z = w[0] * za + w[1] * zb + w[2] * zc;
-                    let k = y * self.width + x;
-                    if z <= self.depth[k] {
-                        continue;
-                    }
-                    self.depth[k] = z;
-                    let weighted = [w[0] * inv_w[0], w[1] * inv_w[1], w[2] * inv_w[2]];
-                    let sum = weighted[0] + weighted[1] + weighted[2];
-                    self.color[k] = shade(&Fragment {
-                        triangle: t,
-                        weights: weighted.map(|x| x / sum),
-                        x,
-                        y,
-                    });
+            let (width, height) = (self.width, self.height);
+            for_each_covered_pixel([a, b, c], width, height, |x, y, w| {
+                let z = w[0] * za + w[1] * zb + w[2] * zc;
+                let k = y * width + x;
+                if z <= self.depth[k] {
+                    return;
                 }
-            }
+                self.depth[k] = z;
+                let weighted = [w[0] * inv_w[0], w[1] * inv_w[1], w[2] * inv_w[2]];
+                let sum = weighted[0] + weighted[1] + weighted[2];
+                self.color[k] = shade(&Fragment {
+                    triangle: t,
+                    weights: weighted.map(|x| x / sum),
+                    x,
+                    y,
+                });
+            });
         }
     }
 
@@ -264,8 +246,40 @@ impl Canvas {
     }
 }
 
+/// Calls `f(x, y, weights)` for every pixel of a `width` × `height` grid whose centre lies in
+/// the triangle with pixel-space corners `corners` (barycentric weights in screen space), by
+/// the top-left fill rule: a pixel on an edge shared by two triangles belongs to one of them.
+pub(crate) fn for_each_covered_pixel(
+    [a, b, c]: [Point2<f64>; 3],
+    width: usize,
+    height: usize,
+    mut f: impl FnMut(usize, usize, [f64; 3]),
+) {
+    let area = (b - a).perp(&(c - a));
+    if area.abs() < 1e-12 {
+        return;
+    }
+    let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
+    let x1 = (a.x.max(b.x).max(c.x).ceil().max(0.0) as usize).min(width);
+    let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as usize;
+    let y1 = (a.y.max(b.y).max(c.y).ceil().max(0.0) as usize).min(height);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = Point2::new(x as f64 + 0.5, y as f64 + 0.5);
+            let w = [
+                (c - b).perp(&(p - b)) / area,
+                (a - c).perp(&(p - c)) / area,
+                (b - a).perp(&(p - a)) / area,
+            ];
+            if inside(w, [a, b, c], area) {
+                f(x, y, w);
+            }
+        }
+    }
+}
+
 /// Top-left fill rule: inside, or on an edge that is a top or a left edge.
-pub(crate) fn inside(w: [f64; 3], [a, b, c]: [Point2<f64>; 3], area: f64) -> bool {
+fn inside(w: [f64; 3], [a, b, c]: [Point2<f64>; 3], area: f64) -> bool {
     let edges = [(b, c), (c, a), (a, b)];
     w.iter().zip(edges).all(|(&wk, (p, q))| {
         if wk > 0.0 {
