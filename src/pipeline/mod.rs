@@ -15,7 +15,7 @@ mod stage;
 pub use anatomy::{grid_segments, patch_iso_segments};
 pub use face::{face_parameters_bytes, FaceStageOutput};
 pub use plasticity::DEPTH_COLOUR_FULL_M;
-pub use render::{age_tag, NamedImage, Pixels, RenderOutput};
+pub use render::{age_tag, render_pixel_findings, NamedImage, Pixels, RenderOutput};
 pub use stage::{parse_stage_name, stage_key, stage_name, StageId, StageInput, StageRecord};
 
 use crate::anatomy::{AnatomyError, AnatomyOutput};

@@ -182,6 +182,12 @@ impl<'a> CanonicalReader<'a> {
         Ok(out)
     }
 
+    pub fn digest(&mut self) -> Result<Sha256Digest, DecodeError> {
+        let mut d = [0u8; 32];
+        d.copy_from_slice(self.take(32)?);
+        Ok(Sha256Digest(d))
+    }
+
     pub fn u32(&mut self) -> Result<u32, DecodeError> {
         let b = self.take(4)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))

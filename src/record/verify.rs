@@ -21,6 +21,12 @@ pub enum VerifyFinding {
     },
     /// The output topic is missing or holds other than one message.
     OutputMissing { stage: String, topic: String },
+    /// A picture's carried PNG does not decode to the pixels its stage output names.
+    PixelsMismatch {
+        stage: String,
+        image: String,
+        problem: String,
+    },
     /// An input's recorded digest differs from the attachment or upstream output it names.
     InputMismatch {
         stage: String,
@@ -37,7 +43,8 @@ impl VerifyFinding {
             VerifyFinding::OutputMismatch { stage, .. }
             | VerifyFinding::KeyMismatch { stage, .. }
             | VerifyFinding::OutputMissing { stage, .. }
-            | VerifyFinding::InputMismatch { stage, .. } => stage,
+            | VerifyFinding::InputMismatch { stage, .. }
+            | VerifyFinding::PixelsMismatch { stage, .. } => stage,
         }
     }
 }
@@ -72,6 +79,11 @@ impl fmt::Display for VerifyFinding {
                 "stage `{}`: topic {topic} does not hold exactly one output message",
                 stage
             ),
+            VerifyFinding::PixelsMismatch {
+                stage,
+                image,
+                problem,
+            } => write!(f, "stage `{stage}`: picture `{image}`: {problem}"),
             VerifyFinding::InputMismatch {
                 stage,
                 label,
@@ -140,5 +152,6 @@ pub fn verify_run(run: &RecordedRun) -> Vec<VerifyFinding> {
             }
         }
     }
+    findings.extend(crate::pipeline::render_pixel_findings(run));
     findings
 }
