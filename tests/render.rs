@@ -174,7 +174,10 @@ fn verify_decodes_every_carried_picture_and_catches_a_swapped_one() {
     let text = std::fs::read_to_string(pipelines().join("aging.toml"))
         .unwrap()
         .replace("subdivision = 2", "subdivision = 0")
-        .replace("texture_resolution = 1024", "texture_resolution = 128\npanel_size = [64, 72]");
+        .replace(
+            "texture_resolution = 1024",
+            "texture_resolution = 128\npanel_size = [64, 72]",
+        );
     let path = pipelines().join("aging.toml");
     let scene = skinage::scene::Scene::parse(&path, text.into_bytes()).unwrap();
     let mut log = skinage::pipeline::run(&scene).unwrap();
@@ -183,7 +186,11 @@ fn verify_decodes_every_carried_picture_and_catches_a_swapped_one() {
     assert_eq!(skinage::record::verify_run(&run), vec![]);
     // Carry the age-30 face where the age-70 face should be: the stage hashes still hold, the
     // pixels do not.
-    let render = log.stages.iter_mut().find(|s| s.record.name() == "render").unwrap();
+    let render = log
+        .stages
+        .iter_mut()
+        .find(|s| s.record.name() == "render")
+        .unwrap();
     let young = render
         .views
         .iter()
@@ -202,5 +209,8 @@ fn verify_decodes_every_carried_picture_and_catches_a_swapped_one() {
     let findings = skinage::record::verify_run(&run);
     assert_eq!(findings.len(), 1, "{findings:?}");
     let message = findings[0].to_string();
-    assert!(message.contains("face.age70") && message.contains("pixels hash"), "{message}");
+    assert!(
+        message.contains("face.age70") && message.contains("pixels hash"),
+        "{message}"
+    );
 }

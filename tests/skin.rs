@@ -452,3 +452,17 @@ fn a_stretched_strip_follows_the_two_phase_law_with_its_knee() {
     assert!((slope(curve[3], curve[4]) - m.e2_pa).abs() < 1e-3 * m.e2_pa);
     let _ = Point3::<f64>::origin();
 }
+
+#[test]
+fn a_run_away_vertex_is_found_beyond_the_limit_and_only_there() {
+    use nalgebra::Vector3;
+    let rest = vec![Vector3::zeros(); 4];
+    let mut moved = rest.clone();
+    moved[2] = Vector3::new(0.0, 0.03, 0.0);
+    let limit = skinage::skin::RUNAWAY_DISPLACEMENT_M;
+    assert_eq!(skinage::skin::runaway_vertex(&moved, &rest, limit), None);
+    moved[3] = Vector3::new(0.04, 0.0, 0.04);
+    let (vertex, distance) = skinage::skin::runaway_vertex(&moved, &rest, limit).unwrap();
+    assert_eq!(vertex, 3);
+    assert!((distance - 0.04 * 2f64.sqrt()).abs() < 1e-15);
+}

@@ -119,6 +119,14 @@ pub enum SkinError {
         time_s: f64,
         vertex: usize,
     },
+    #[error("expression `{expression}`: vertex {vertex} moved {displacement_m:.3} m from rest by t = {time_s:.4} s, far beyond any expression (limit {limit_m} m): the integration ran away; stopped (for the implicit integrator, try a smaller implicit_step_ms)")]
+    RanAway {
+        expression: String,
+        time_s: f64,
+        vertex: usize,
+        displacement_m: f64,
+        limit_m: f64,
+    },
     #[error("expression `{expression}`: the explicit step limit is {step_s:e} s (stiffest modulus {modulus_pa:e} Pa), which needs {needed} steps, over the limit of {limit}; use a coarser mesh, softer skin or fewer seconds")]
     TooManySteps {
         expression: String,
@@ -127,6 +135,27 @@ pub enum SkinError {
         needed: u64,
         limit: u64,
     },
+}
+
+/// No expression moves skin this far from rest, m: a run that does has run away.
+pub const RUNAWAY_DISPLACEMENT_M: f64 = 0.05;
+
+/// The vertex farthest from rest and its distance, when that is beyond `limit_m`.
+pub fn runaway_vertex(
+    positions_m: &[Vector3<f64>],
+    rest_m: &[Vector3<f64>],
+    limit_m: f64,
+) -> Option<(usize, f64)> {
+    let (vertex, distance) = positions_m
+        .iter()
+        .zip(rest_m)
+        .map(|(p, r)| (p - r).norm())
+        .enumerate()
+        .fold(
+            (0, 0.0f64),
+            |best, (j, d)| if d > best.1 { (j, d) } else { best },
+        );
+    (distance > limit_m).then_some((vertex, distance))
 }
 
 /// The skin an expression moves: every vertex within `margin_m` of a vertex tied to a muscle it
@@ -320,6 +349,19 @@ impl<'a> Simulation<'a> {
                 expression: self.expression.name.clone(),
                 time_s: self.time_s,
                 vertex,
+            });
+        }
+        if let Some((vertex, displacement_m)) = runaway_vertex(
+            &self.state.positions_m,
+            &model.rest_positions_m,
+            RUNAWAY_DISPLACEMENT_M,
+        ) {
+            return Err(SkinError::RanAway {
+                expression: self.expression.name.clone(),
+                time_s: self.time_s,
+                vertex,
+                displacement_m,
+                limit_m: RUNAWAY_DISPLACEMENT_M,
             });
         }
         Ok(())
