@@ -172,3 +172,54 @@ fn recorded_frames_export_exactly() {
         assert_eq!(p.coords, *q);
     }
 }
+
+#[test]
+fn every_muscle_contracted_ninety_percent_at_once_stays_finite_and_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let library = dir.path().join("hard.toml");
+    std::fs::write(
+        &library,
+        r#"
+[[expression]]
+name = "everything"
+onset_s = 0.05
+hold_s = 0.05
+release_s = 0.05
+contractions = { frontalis = 0.9, corrugator_supercilii = 0.9, procerus = 0.9, orbicularis_oculi = 0.9, zygomaticus_major = 0.9, zygomaticus_minor = 0.9, levator_labii_superioris = 0.9, risorius = 0.9, depressor_anguli_oris = 0.9, mentalis = 0.9, orbicularis_oris = 0.9 }
+"#,
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(pipelines().join("canonical.toml"))
+        .unwrap()
+        .replace(
+            "library = \"expressions/library.toml\"",
+            &format!("library = {:?}", library.display().to_string()),
+        )
+        .replace(
+            "run = [\"raise_brows\", \"frown\", \"smile\", \"squint\", \"pucker\", \"disgust\", \"sad\"]",
+            "run = [\"everything\"]",
+        );
+    let scene = Scene::parse(&pipelines().join("canonical.toml"), text.into_bytes()).unwrap();
+    let products = skinage::pipeline::run_products(&scene).unwrap();
+    let run = &products.expressions[0];
+    let rest = &products.face.vertex_positions_m;
+    let band = 2e-3;
+    for frame in &run.frames {
+        assert!(frame.kinetic_energy_j.is_finite());
+        for (p, r) in frame.positions_m.iter().zip(rest) {
+            assert!(p.iter().all(|x| x.is_finite()));
+            // Far more than any single expression (a few mm), far less than the run-away limit.
+            assert!((p - r.coords).norm() < 0.03);
+        }
+        for &d in &frame.bulge_m {
+            assert!(
+                d.is_finite() && (0.0..=band / 2.0 + 1e-12).contains(&d),
+                "{d}"
+            );
+        }
+        assert!(frame.strain_across.iter().all(|e| e.is_finite()));
+    }
+    // Most of the run is in the stiff phase, and the step followed it.
+    assert!(run.stiff_steps > run.steps / 2);
+    assert!(run.smallest_step_s < 0.2 * run.largest_step_s);
+}
