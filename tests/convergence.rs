@@ -1,0 +1,130 @@
+//! Convergence order in the time step: both integrators are first order (semi-implicit Euler,
+//! backward Euler), measured over three step sizes against each one's own much finer run, on
+//! the canonical face under a sudden brow raise (a dynamic response, soft phase throughout).
+
+mod common;
+
+use common::*;
+use nalgebra::Vector3;
+use skinage::skin::implicit::{implicit_step, ImplicitSettings, ImplicitWork};
+use skinage::skin::{MassModel, ModelOptions, SkinModel, StrainModel};
+
+fn model_and_contractions() -> (SkinModel, Vec<f64>) {
+    let scene = scene_until_muscles("canonical.toml");
+    let products = skinage::pipeline::run_products(&scene).unwrap();
+    let muscles = products.muscles.as_ref().unwrap();
+    let model = SkinModel::new(
+        &products.face,
+        &products.anatomy.as_ref().unwrap().vertex_regions,
+        muscles,
+        &scene.materials,
+        ModelOptions {
+            strain_model: StrainModel::Paper,
+            mass_model: MassModel::Lumped,
+            min_step_s: 0.0,
+        },
+        None,
+    );
+    let contractions = muscles
+        .muscles
+        .iter()
+        .map(|m| {
+            if m.name.starts_with("frontalis") {
+                0.2
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    (model, contractions)
+}
+
+/// Positions after `end_s` in steps of `dt_s`, from rest with the contraction switched on.
+fn integrate(
+    model: &SkinModel,
+    contractions: &[f64],
+    end_s: f64,
+    dt_s: f64,
+    implicit: bool,
+) -> Vec<Vector3<f64>> {
+    let mut state = model.rest_state();
+    let mut scratch = model.scratch();
+    model.respond_into(&state.positions_m, &mut scratch);
+    let mut work = ImplicitWork::new(model);
+    let settings = ImplicitSettings {
+        newton_iterations: 20,
+        cg_iterations: 2000,
+        tolerance: 1e-10,
+    };
+    let steps = (end_s / dt_s).round() as usize;
+    for _ in 0..steps {
+        if implicit {
+            implicit_step(
+                model,
+                &mut state,
+                &mut scratch,
+                &mut work,
+                contractions,
+                dt_s,
+                &settings,
+            );
+        } else {
+            let summary = model.step(&mut state, &mut scratch, contractions, dt_s);
+            assert!(!summary.past_knee, "the study stays in the soft phase");
+        }
+    }
+    state.positions_m
+}
+
+fn rms(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
+    (a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).norm_squared())
+        .sum::<f64>()
+        / a.len() as f64)
+        .sqrt()
+}
+
+/// The observed orders log₂(e(h)/e(h/2)) for steps h, h/2, h/4 against a run at h/32.
+fn observed_orders(implicit: bool, h: f64, end_s: f64) -> Vec<f64> {
+    let (model, contractions) = model_and_contractions();
+    let reference = integrate(&model, &contractions, end_s, h / 32.0, implicit);
+    let errors: Vec<f64> = [1.0, 2.0, 4.0]
+        .iter()
+        .map(|k| {
+            rms(
+                &integrate(&model, &contractions, end_s, h / k, implicit),
+                &reference,
+            )
+        })
+        .collect();
+    assert!(
+        errors.iter().all(|e| e.is_finite() && *e > 0.0),
+        "{errors:?}"
+    );
+    errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
+}
+
+/// Measured: 1.06 and 1.11 from half the stability limit (22 µs) down.
+#[test]
+fn the_explicit_step_converges_at_first_order() {
+    let (model, _) = model_and_contractions();
+    let limit = model.stable_step_s(0.0);
+    let orders = observed_orders(false, 0.5 * limit, 200.0 * limit);
+    // Richardson against h/32 biases each estimate a little (the reference's own error):
+    // first order reads 0.9–1.2 here.
+    for order in &orders {
+        assert!((0.85..1.25).contains(order), "orders {orders:?}");
+    }
+}
+
+/// Measured: 1.00 and 1.08 at 0.1 ms steps. At 0.8 ms, above the membrane's natural periods,
+/// the orders read 0.34 and 0.63: backward Euler is not yet asymptotic there (it damps the
+/// fast modes instead of following them), which is why the test steps below them.
+#[test]
+fn the_implicit_step_converges_at_first_order() {
+    let orders = observed_orders(true, 0.1e-3, 3.2e-3);
+    for order in &orders {
+        assert!((0.85..1.25).contains(order), "orders {orders:?}");
+    }
+}
