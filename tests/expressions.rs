@@ -223,3 +223,77 @@ contractions = { frontalis = 0.9, corrugator_supercilii = 0.9, procerus = 0.9, o
     assert!(run.stiff_steps > run.steps / 2);
     assert!(run.smallest_step_s < 0.2 * run.largest_step_s);
 }
+
+#[test]
+fn strain_past_the_knee_with_e2_a_thousand_times_e1_stays_finite() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut extra = String::new();
+    for region in skinage::anatomy::Region::ALL {
+        extra += &format!("\n[materials.{}]\ne2_mpa = 100.0\n", region.as_str());
+    }
+    let path = quick_scene(dir.path(), "canonical.toml", &["quick_smile"], "");
+    let text = std::fs::read_to_string(&path).unwrap() + &extra;
+    std::fs::write(&path, text).unwrap();
+    let scene = Scene::load(&path).unwrap();
+    assert_eq!(
+        scene.materials.materials[0].e2_pa / scene.materials.materials[0].e1_pa,
+        1000.0
+    );
+    let products = skinage::pipeline::run_products(&scene).unwrap();
+    let run = &products.expressions[0];
+    assert!(run.stiff_steps > 0, "the smile passes the knee");
+    for frame in &run.frames {
+        assert!(frame.kinetic_energy_j.is_finite());
+        assert!(frame
+            .positions_m
+            .iter()
+            .all(|p| p.iter().all(|x| x.is_finite())));
+        assert!(frame.bulge_m.iter().all(|d| d.is_finite() && *d <= 1e-3));
+    }
+    // The step follows the stiffest tangent in effect: here compression past the knee, E2·κ
+    // (κ = 0.01), so the step shrinks by √(E2·κ/E1) ≈ 3.2; never by more than √(E2/E1) ≈ 32.
+    let ratio = run.largest_step_s / run.smallest_step_s;
+    assert!((2.0..40.0).contains(&ratio), "{ratio}");
+}
+
+#[test]
+fn the_implicit_step_at_a_hundred_times_the_explicit_limit_stays_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let explicit = {
+        let path = quick_scene(
+            dir.path(),
+            "canonical.toml",
+            &["quick_brows"],
+            "mass_model = \"lumped\"",
+        );
+        skinage::pipeline::run_products(&Scene::load(&path).unwrap()).unwrap()
+    };
+    let limit = explicit.expressions[0].largest_step_s;
+    let path = quick_scene(
+        dir.path(),
+        "canonical.toml",
+        &["quick_brows"],
+        &format!(
+            "mass_model = \"lumped\"\nintegrator = \"implicit\"\nimplicit_step_ms = {}",
+            100.0 * limit * 1e3
+        ),
+    );
+    let implicit = skinage::pipeline::run_products(&Scene::load(&path).unwrap()).unwrap();
+    let peak = |p: &skinage::pipeline::RunProducts| {
+        let rest = &p.face.vertex_positions_m;
+        p.expressions[0]
+            .frames
+            .iter()
+            .flat_map(|f| {
+                f.positions_m
+                    .iter()
+                    .zip(rest)
+                    .map(|(x, r)| (x - r.coords).norm())
+            })
+            .fold(0.0, f64::max)
+    };
+    let (a, b) = (peak(&explicit), peak(&implicit));
+    assert!(b.is_finite() && b > 0.0);
+    // Backward Euler damps the fast modes: it moves no farther than the dynamic answer.
+    assert!(b <= 1.05 * a, "implicit {b} m vs explicit {a} m");
+}
