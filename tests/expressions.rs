@@ -297,3 +297,75 @@ fn the_implicit_step_at_a_hundred_times_the_explicit_limit_stays_bounded() {
     // Backward Euler damps the fast modes: it moves no farther than the dynamic answer.
     assert!(b <= 1.05 * a, "implicit {b} m vs explicit {a} m");
 }
+
+#[test]
+fn a_zero_area_triangle_in_the_input_leaves_the_simulation_finite() {
+    // The canonical face's first triangle (f 174/43 156/119 134/220) collapsed to zero area:
+    // vertex 134 moved onto the midpoint of the opposite edge. Its other triangles stretch
+    // (some become slivers), the mesh stays manifold.
+    let dir = tempfile::tempdir().unwrap();
+    let original = std::fs::read_to_string(canonical_obj()).unwrap();
+    let vertex = |k: usize| -> Vec<f64> {
+        original
+            .lines()
+            .filter(|l| l.starts_with("v "))
+            .nth(k - 1)
+            .unwrap()
+            .split_whitespace()
+            .skip(1)
+            .map(|t| t.parse().unwrap())
+            .collect()
+    };
+    let (p, q) = (vertex(174), vertex(156));
+    let mut seen = 0;
+    let obj: String = original
+        .lines()
+        .map(|line| {
+            if line.starts_with("v ") {
+                seen += 1;
+                if seen == 134 {
+                    return format!(
+                        "v {} {} {}\n",
+                        0.5 * (p[0] + q[0]),
+                        0.5 * (p[1] + q[1]),
+                        0.5 * (p[2] + q[2])
+                    );
+                }
+            }
+            format!("{line}\n")
+        })
+        .collect();
+    let mesh = dir.path().join("degenerate.obj");
+    std::fs::write(&mesh, obj).unwrap();
+    let scene = quick_scene(dir.path(), "canonical.toml", &["quick_smile"], "");
+    let landmarks = pipelines().join("faces/mediapipe/landmarks.toml");
+    let out = dir.path().join("run.mcap");
+    let output = skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--face",
+        mesh.to_str().unwrap(),
+        "--landmarks",
+        landmarks.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let text = stdout(&output);
+    assert!(text.contains("degenerate_triangles=1"), "{text}");
+    let run = skinage::record::read_run(&out).unwrap();
+    let record = run.stage_named("expressions.quick_smile").unwrap();
+    let message = run.messages_on(&record.canonical_topic()).next().unwrap();
+    let expression = skinage::skin::ExpressionOutput::from_canonical(&message.data).unwrap();
+    for frame in &expression.frames {
+        assert!(frame
+            .positions_m
+            .iter()
+            .all(|p| p.iter().all(|x| x.is_finite())));
+        assert!(frame
+            .bulge_m
+            .iter()
+            .chain(&frame.strain_across)
+            .all(|x| x.is_finite()));
+    }
+}

@@ -266,7 +266,8 @@ impl RecordedRun {
         self.stages.iter().find(|s| s.name() == name)
     }
 
-    pub fn messages_on<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a RecordedMessage> {
+    pub fn messages_on<'a>(&'a self, topic: &str) -> impl Iterator<Item = &'a RecordedMessage> {
+        let topic = topic.to_owned();
         self.messages.iter().filter(move |m| m.topic == topic)
     }
 
