@@ -369,3 +369,98 @@ fn a_zero_area_triangle_in_the_input_leaves_the_simulation_finite() {
             .all(|x| x.is_finite()));
     }
 }
+
+/// The canonical face with its first triangle (f 174/43 156/119 134/220) flattened to aspect
+/// ratio `aspect` (altitude over base): vertex 134 moved to `aspect` × the base's length from
+/// the midpoint of the opposite edge, on the side it came from.
+fn canonical_with_sliver(aspect: f64) -> String {
+    let original = std::fs::read_to_string(canonical_obj()).unwrap();
+    let vertices: Vec<nalgebra::Vector3<f64>> = original
+        .lines()
+        .filter(|l| l.starts_with("v "))
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .skip(1)
+                .map(|t| t.parse().unwrap())
+                .collect();
+            nalgebra::Vector3::new(v[0], v[1], v[2])
+        })
+        .collect();
+    let (p, q, r) = (vertices[173], vertices[155], vertices[133]);
+    let mid = (p + q) * 0.5;
+    let base = q - p;
+    let away = (r - mid) - base * ((r - mid).dot(&base) / base.norm_squared());
+    let moved = mid + away.normalize() * (aspect * base.norm());
+    let mut seen = 0;
+    original
+        .lines()
+        .map(|line| {
+            if line.starts_with("v ") {
+                seen += 1;
+                if seen == 134 {
+                    return format!("v {} {} {}\n", moved.x, moved.y, moved.z);
+                }
+            }
+            format!("{line}\n")
+        })
+        .collect()
+}
+
+#[test]
+fn slivers_of_aspect_a_thousandth_and_a_ten_thousandth_stay_finite_or_stop_with_a_diagnosis() {
+    let dir = tempfile::tempdir().unwrap();
+    let landmarks = pipelines().join("faces/mediapipe/landmarks.toml");
+    let run = |aspect: f64, extra: &str| {
+        let mesh = dir.path().join(format!("sliver{aspect}.obj"));
+        std::fs::write(&mesh, canonical_with_sliver(aspect)).unwrap();
+        let scene = quick_scene(dir.path(), "canonical.toml", &["quick_smile"], extra);
+        let out = dir.path().join("run.mcap");
+        let output = skinage(&[
+            "run",
+            scene.to_str().unwrap(),
+            "--face",
+            mesh.to_str().unwrap(),
+            "--landmarks",
+            landmarks.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        (output, out)
+    };
+    for aspect in [1e-3, 1e-4] {
+        // With selective mass scaling the slivers no longer hold the step down.
+        let (output, out) = run(aspect, "min_step_us = 20");
+        assert!(output.status.success(), "{}", stderr(&output));
+        assert!(
+            stdout(&output).contains("mass_scaled_vertices="),
+            "{}",
+            stdout(&output)
+        );
+        let recorded = skinage::record::read_run(&out).unwrap();
+        let record = recorded.stage_named("expressions.quick_smile").unwrap();
+        assert!(record.counts["mass_scaled_vertices"] >= 3);
+        assert!(record.counts["step_min_ns"] >= 1_000, "{:?}", record.counts);
+        let message = recorded
+            .messages_on(&record.canonical_topic())
+            .next()
+            .unwrap();
+        let expression = skinage::skin::ExpressionOutput::from_canonical(&message.data).unwrap();
+        for frame in &expression.frames {
+            assert!(frame
+                .positions_m
+                .iter()
+                .all(|p| p.iter().all(|x| x.is_finite())));
+            assert!(frame.bulge_m.iter().all(|d| d.is_finite() && *d <= 1e-3));
+        }
+        // Without it, the sliver's explicit limit needs far more steps than allowed: a
+        // diagnosis naming the step and the modulus, before anything is written.
+        let (output, _) = run(aspect, "max_steps = 20000");
+        assert_eq!(output.status.code(), Some(2));
+        let message = stderr(&output);
+        assert!(
+            message.contains("explicit step limit") && message.contains("steps"),
+            "{message}"
+        );
+    }
+}
