@@ -377,6 +377,7 @@ fn write_expression_pictures(
                 range,
                 style,
                 muscles,
+                &render::FRONT_AND_THREE_QUARTER,
                 480,
                 540,
             );
@@ -411,6 +412,7 @@ fn write_depth_pictures(
             (0.0, pipeline::DEPTH_COLOUR_FULL_M),
             render::FieldStyle::OverSkin,
             muscles,
+            &render::FRONT_AND_THREE_QUARTER,
             480,
             540,
         );
@@ -477,12 +479,14 @@ fn overlay_command(scene_path: &Path, scene: &Scene, out: Option<PathBuf>) -> Re
     let products = pipeline::run_products(&until_muscles)?;
     let muscles = products.muscles.context("the muscles stage did not run")?;
     let texture = load_texture(scene.face.texture_path.as_deref())?;
-    let views = [
-        render::OverlayView { yaw_deg: 0.0 },
-        render::OverlayView { yaw_deg: 35.0 },
-    ];
-    let image =
-        render::render_muscle_overlay(&products.face, texture.as_ref(), &muscles, &views, 640, 720);
+    let image = render::render_muscle_overlay(
+        &products.face,
+        texture.as_ref(),
+        &muscles,
+        &render::FRONT_AND_THREE_QUARTER,
+        640,
+        720,
+    );
     render::write_png(&out, &image).with_context(|| format!("cannot write {}", out.display()))?;
     println!("wrote {}", out.display());
     Ok(Outcome::Success)

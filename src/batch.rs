@@ -80,7 +80,7 @@ pub fn dataset_faces(folder: &Path, shard: Shard) -> std::io::Result<Vec<PathBuf
         .collect())
 }
 
-/// Whether `existing` was made from exactly the inputs `log_inputs` would attach.
+/// Whether `existing` was made from exactly the input files `inputs` (and this tool version).
 fn same_inputs(existing: &RecordedRun, inputs: &[record::InputAttachment]) -> bool {
     existing
         .run_metadata
@@ -95,7 +95,7 @@ fn same_inputs(existing: &RecordedRun, inputs: &[record::InputAttachment]) -> bo
         })
 }
 
-/// Runs one face; `on_done` is told as soon as it ends.
+/// Runs one face into `<out_dir>/<stem>.mcap`, or reuses that file when it has the same inputs.
 fn run_face(scene: &Scene, face: &Path, out_dir: &Path) -> FaceResult {
     let started = Instant::now();
     let stem = face

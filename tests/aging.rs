@@ -222,8 +222,10 @@ fn an_expression_never_made_leaves_no_permanent_wrinkle() {
     // The brows move the forehead: nothing around the mouth deepens.
     let regions = &face.products.anatomy.as_ref().unwrap().vertex_regions;
     let mut forehead = 0.0f64;
-    for (t, tri) in face.products.face.triangle_vertices.iter().enumerate() {
-        let region = skin::model::majority_region(tri.map(|v| regions[v.index()]));
+    for (t, region) in skin::model::triangle_regions(&face.products.face, regions)
+        .into_iter()
+        .enumerate()
+    {
         let d = brows_only.ages[1].depth_m[t];
         match region {
             skinage::anatomy::Region::Perioral | skinage::anatomy::Region::Chin => {

@@ -225,21 +225,22 @@ pub fn simulate_bands(inputs: &LifeInputs<'_>) -> Result<Vec<BandLoads>, SkinErr
             (expression, peaks, active)
         })
         .collect();
+    let skins: Vec<(MaterialTable, f64)> = bands
+        .iter()
+        .map(|b| inputs.trends.skin_at(inputs.materials, b.skin_age_years))
+        .collect();
     let jobs: Vec<(usize, usize)> = (0..bands.len())
         .flat_map(|b| (0..prepared.len()).map(move |e| (b, e)))
         .collect();
     let results: Vec<Result<(Vec<f64>, u64), SkinError>> = jobs
         .par_iter()
         .map(|&(b, e)| {
-            let (materials, _) = inputs
-                .trends
-                .skin_at(inputs.materials, bands[b].skin_age_years);
             let (expression, peaks, active) = &prepared[e];
             let model = SkinModel::new(
                 inputs.mesh,
                 inputs.vertex_regions,
                 inputs.muscles,
-                &materials,
+                &skins[b].0,
                 ModelOptions {
                     strain_model: inputs.settings.strain_model,
                     mass_model: inputs.settings.mass_model,
@@ -255,8 +256,7 @@ pub fn simulate_bands(inputs: &LifeInputs<'_>) -> Result<Vec<BandLoads>, SkinErr
         .collect();
     let mut results = results.into_iter();
     let mut out = Vec::with_capacity(bands.len());
-    for band in bands {
-        let (_, plasticity_per_s) = inputs.trends.skin_at(inputs.materials, band.skin_age_years);
+    for (band, (_, plasticity_per_s)) in bands.into_iter().zip(skins) {
         let mut cycle_loads_m_s = Vec::new();
         let mut steps = Vec::new();
         for _ in &prepared {

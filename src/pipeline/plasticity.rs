@@ -53,11 +53,7 @@ pub(super) fn run_plasticity_stage(
                 .sum(),
         ),
     ]);
-    let triangle_regions: Vec<crate::anatomy::Region> = mesh
-        .triangle_vertices
-        .iter()
-        .map(|t| crate::skin::model::majority_region(t.map(|v| anatomy.vertex_regions[v.index()])))
-        .collect();
+    let triangle_regions = crate::skin::model::triangle_regions(mesh, &anatomy.vertex_regions);
     for age in &output.ages {
         let deepest = age.depth_m.iter().copied().fold(0.0, f64::max);
         counts.insert(

@@ -124,13 +124,9 @@ pub(super) fn run_render_stage(
     life: &PlasticityOutput,
     plan: &RenderPlan,
 ) -> Result<StageResult<RenderOutput>, std::convert::Infallible> {
-    let band_m: Vec<f64> = mesh
-        .triangle_vertices
-        .iter()
-        .map(|t| {
-            let region = crate::skin::model::majority_region(t.map(|v| vertex_regions[v.index()]));
-            materials.get(region).band_size_m
-        })
+    let band_m: Vec<f64> = crate::skin::model::triangle_regions(mesh, vertex_regions)
+        .into_iter()
+        .map(|region| materials.get(region).band_size_m)
         .collect();
     let lines = layers::wrinkle_lines(mesh, muscles, &band_m, plan.line_spacing_m);
     let base = layers::base_colour(texture, plan.texture_resolution);
@@ -162,11 +158,11 @@ pub(super) fn run_render_stage(
             (0.0, super::DEPTH_COLOUR_FULL_M),
             render::FieldStyle::OverSkin,
             muscles,
+            &[render::OverlayView { yaw_deg: 0.0 }],
             w,
             h,
         );
-        false_colour
-            .push(image::imageops::crop_imm(&depth_view, 0, 0, w as u32, h as u32).to_image());
+        false_colour.push(depth_view);
         fronts.push(front);
         let tag = age_tag(age.age_years);
         images.push(NamedImage {

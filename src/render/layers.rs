@@ -43,11 +43,14 @@ impl Layer<f32> {
     /// Bilinear sample at `uv` (clamped to the grid).
     pub fn sample(&self, uv: Point2<f64>) -> f64 {
         let r = self.resolution;
-        let x = (uv.x * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
-        let y = ((1.0 - uv.y) * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(r - 1), (y0 + 1).min(r - 1));
-        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let super::BilinearCell {
+            x0,
+            y0,
+            x1,
+            y1,
+            fx,
+            fy,
+        } = super::BilinearCell::at(uv, r, r);
         let at = |x: usize, y: usize| self.texels[y * r + x] as f64;
         let top = at(x0, y0) * (1.0 - fx) + at(x1, y0) * fx;
         let bottom = at(x0, y1) * (1.0 - fx) + at(x1, y1) * fx;
@@ -69,11 +72,9 @@ impl Layer<f32> {
 impl Layer<[f32; 3]> {
     pub fn sample(&self, uv: Point2<f64>) -> [f32; 3] {
         let r = self.resolution;
-        let x = (uv.x * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
-        let y = ((1.0 - uv.y) * r as f64 - 0.5).clamp(0.0, (r - 1) as f64);
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(r - 1), (y0 + 1).min(r - 1));
-        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let cell = super::BilinearCell::at(uv, r, r);
+        let (x0, y0, x1, y1) = (cell.x0, cell.y0, cell.x1, cell.y1);
+        let (fx, fy) = (cell.fx as f32, cell.fy as f32);
         let at = |x: usize, y: usize| self.texels[y * r + x];
         std::array::from_fn(|k| {
             let top = at(x0, y0)[k] * (1.0 - fx) + at(x1, y0)[k] * fx;

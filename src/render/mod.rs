@@ -15,6 +15,7 @@ pub mod shade;
 
 pub use overlay::{
     framing_bounds, render_muscle_overlay, render_scalar_field, FieldStyle, OverlayView,
+    FRONT_AND_THREE_QUARTER,
 };
 
 use image::{Rgb, RgbImage};
@@ -335,17 +336,42 @@ impl Texture {
     }
 
     pub fn sample(&self, uv: Point2<f64>) -> [f32; 3] {
-        let x = (uv.x.clamp(0.0, 1.0) * self.width as f64 - 0.5).max(0.0);
-        let y = ((1.0 - uv.y.clamp(0.0, 1.0)) * self.height as f64 - 0.5).max(0.0);
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
-        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let cell = BilinearCell::at(uv, self.width, self.height);
+        let (x0, y0, x1, y1) = (cell.x0, cell.y0, cell.x1, cell.y1);
+        let (fx, fy) = (cell.fx as f32, cell.fy as f32);
         let at = |x: usize, y: usize| self.texels[y * self.width + x];
         std::array::from_fn(|k| {
             let top = at(x0, y0)[k] * (1.0 - fx) + at(x1, y0)[k] * fx;
             let bottom = at(x0, y1)[k] * (1.0 - fx) + at(x1, y1)[k] * fx;
             top * (1.0 - fy) + bottom * fy
         })
+    }
+}
+
+/// The four texels around `uv` on a `width` × `height` grid (row 0 at v = 1, texel centres at
+/// half-integers) and the weights between them: what every bilinear lookup here shares.
+pub(crate) struct BilinearCell {
+    pub x0: usize,
+    pub y0: usize,
+    pub x1: usize,
+    pub y1: usize,
+    pub fx: f64,
+    pub fy: f64,
+}
+
+impl BilinearCell {
+    pub fn at(uv: Point2<f64>, width: usize, height: usize) -> BilinearCell {
+        let x = (uv.x * width as f64 - 0.5).clamp(0.0, (width - 1) as f64);
+        let y = ((1.0 - uv.y) * height as f64 - 0.5).clamp(0.0, (height - 1) as f64);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        BilinearCell {
+            x0,
+            y0,
+            x1: (x0 + 1).min(width - 1),
+            y1: (y0 + 1).min(height - 1),
+            fx: x - x0 as f64,
+            fy: y - y0 as f64,
+        }
     }
 }
 

@@ -45,7 +45,7 @@ pub fn render_muscle_overlay(
     let corners: Vec<[Point3<f64>; 3]> = (0..mesh.triangle_count())
         .map(|t| mesh.triangle_points(crate::mesh::TriangleId(t as u32)))
         .collect();
-    let bounds = muscle_bounds(muscles).unwrap_or_else(|| mesh.bounds_m());
+    let bounds = framing_bounds(mesh, muscles);
     let (lo, hi) = bounds;
     render_panels(
         views,
@@ -177,9 +177,13 @@ pub enum FieldStyle {
     OverSkin,
 }
 
+/// The two views of the pictures written beside a run: front and three-quarter.
+pub const FRONT_AND_THREE_QUARTER: [OverlayView; 2] =
+    [OverlayView { yaw_deg: 0.0 }, OverlayView { yaw_deg: 35.0 }];
+
 /// A per-triangle scalar field on a (deformed) face, colour-mapped (viridis from `range.0` to
-/// `range.1`) over Lambert shading, from the front and three-quarter; `frame_from` frames the
-/// camera (the muscles' extent).
+/// `range.1`) over Lambert shading, one panel per view; `frame_from` frames the camera (the
+/// muscles' extent).
 #[allow(clippy::too_many_arguments)]
 pub fn render_scalar_field(
     mesh: &FaceMesh,
@@ -189,6 +193,7 @@ pub fn render_scalar_field(
     range: (f64, f64),
     style: FieldStyle,
     frame_from: &MusclesOutput,
+    views: &[OverlayView],
     panel_width: usize,
     panel_height: usize,
 ) -> RgbImage {
@@ -197,10 +202,9 @@ pub fn render_scalar_field(
         .iter()
         .map(|t| t.map(|v| positions_m[v.index()]))
         .collect();
-    let bounds = muscle_bounds(frame_from).unwrap_or_else(|| mesh.bounds_m());
-    let views = [OverlayView { yaw_deg: 0.0 }, OverlayView { yaw_deg: 35.0 }];
+    let bounds = framing_bounds(mesh, frame_from);
     render_panels(
-        &views,
+        views,
         bounds,
         panel_width,
         panel_height,

@@ -29,6 +29,7 @@ impl SurfaceFrames {
             grad_u: vec![Vector3::zeros(); n],
             grad_v: vec![Vector3::zeros(); n],
         };
+        let mut area_sum = vec![0.0; n];
         for (tri, uv) in mesh.triangle_vertices.iter().zip(&mesh.corner_texcoords) {
             let p = tri.map(|v| positions[v.index()]);
             // Area-weighted: the cross product's length is twice the area.
@@ -38,18 +39,11 @@ impl SurfaceFrames {
             let gv = surface_gradient(p, uv.map(|t| t.y));
             for v in tri {
                 frames.normals[v.index()] += normal;
+                area_sum[v.index()] += area;
                 if let (Some(gu), Some(gv)) = (gu, gv) {
                     frames.grad_u[v.index()] += gu * area;
                     frames.grad_v[v.index()] += gv * area;
                 }
-            }
-        }
-        let mut area_sum = vec![0.0; n];
-        for tri in &mesh.triangle_vertices {
-            let p = tri.map(|v| positions[v.index()]);
-            let area = 0.5 * (p[1] - p[0]).cross(&(p[2] - p[0])).norm();
-            for v in tri {
-                area_sum[v.index()] += area;
             }
         }
         for (j, &area) in area_sum.iter().enumerate() {

@@ -621,6 +621,14 @@ impl SkinModel {
     }
 }
 
+/// Every triangle's region by [`majority_region`] of its corners' regions.
+pub fn triangle_regions(mesh: &FaceMesh, vertex_regions: &[Region]) -> Vec<Region> {
+    mesh.triangle_vertices
+        .iter()
+        .map(|t| majority_region(t.map(|v| vertex_regions[v.index()])))
+        .collect()
+}
+
 /// The region most of a triangle's corners lie in (the first corner's on a three-way split):
 /// the region whose material the triangle takes.
 pub fn majority_region(r: [Region; 3]) -> Region {
