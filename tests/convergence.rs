@@ -76,15 +76,6 @@ fn integrate(
     state.positions_m
 }
 
-fn rms(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
-    (a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).norm_squared())
-        .sum::<f64>()
-        / a.len() as f64)
-        .sqrt()
-}
-
 /// The observed orders log₂(e(h)/e(h/2)) for steps h, h/2, h/4 against a run at h/32.
 fn observed_orders(implicit: bool, h: f64, end_s: f64) -> Vec<f64> {
     let (model, contractions) = model_and_contractions();
@@ -92,7 +83,7 @@ fn observed_orders(implicit: bool, h: f64, end_s: f64) -> Vec<f64> {
     let errors: Vec<f64> = [1.0, 2.0, 4.0]
         .iter()
         .map(|k| {
-            rms(
+            rms_distance(
                 &integrate(&model, &contractions, end_s, h / k, implicit),
                 &reference,
             )

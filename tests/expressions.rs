@@ -107,14 +107,7 @@ fn the_implicit_integrator_agrees_with_the_explicit_one_at_large_steps() {
         )
     };
     let (reference, rest, explicit_step) = run("");
-    let rms = |a: &[nalgebra::Vector3<f64>], b: &[nalgebra::Vector3<f64>]| {
-        (a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).norm_squared())
-            .sum::<f64>()
-            / a.len() as f64)
-            .sqrt()
-    };
+    let rms = rms_distance;
     let motion = rms(&reference, &rest);
     let mut errors = Vec::new();
     for step_ms in [4.0, 2.0] {
@@ -298,102 +291,20 @@ fn the_implicit_step_at_a_hundred_times_the_explicit_limit_stays_bounded() {
     assert!(b <= 1.05 * a, "implicit {b} m vs explicit {a} m");
 }
 
-#[test]
-fn a_zero_area_triangle_in_the_input_leaves_the_simulation_finite() {
-    // The canonical face's first triangle (f 174/43 156/119 134/220) collapsed to zero area:
-    // vertex 134 moved onto the midpoint of the opposite edge. Its other triangles stretch
-    // (some become slivers), the mesh stays manifold.
-    let dir = tempfile::tempdir().unwrap();
-    let original = std::fs::read_to_string(canonical_obj()).unwrap();
-    let vertex = |k: usize| -> Vec<f64> {
-        original
-            .lines()
-            .filter(|l| l.starts_with("v "))
-            .nth(k - 1)
-            .unwrap()
-            .split_whitespace()
-            .skip(1)
-            .map(|t| t.parse().unwrap())
-            .collect()
-    };
-    let (p, q) = (vertex(174), vertex(156));
-    let mut seen = 0;
-    let obj: String = original
-        .lines()
-        .map(|line| {
-            if line.starts_with("v ") {
-                seen += 1;
-                if seen == 134 {
-                    return format!(
-                        "v {} {} {}\n",
-                        0.5 * (p[0] + q[0]),
-                        0.5 * (p[1] + q[1]),
-                        0.5 * (p[2] + q[2])
-                    );
-                }
-            }
-            format!("{line}\n")
-        })
-        .collect();
-    let mesh = dir.path().join("degenerate.obj");
-    std::fs::write(&mesh, obj).unwrap();
-    let scene = quick_scene(dir.path(), "canonical.toml", &["quick_smile"], "");
-    let landmarks = pipelines().join("faces/mediapipe/landmarks.toml");
-    let out = dir.path().join("run.mcap");
-    let output = skinage(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--face",
-        mesh.to_str().unwrap(),
-        "--landmarks",
-        landmarks.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(output.status.success(), "{}", stderr(&output));
-    let text = stdout(&output);
-    assert!(text.contains("degenerate_triangles=1"), "{text}");
-    let run = skinage::record::read_run(&out).unwrap();
-    let record = run.stage_named("expressions.quick_smile").unwrap();
-    let message = run.messages_on(&record.canonical_topic()).next().unwrap();
-    let expression = skinage::skin::ExpressionOutput::from_canonical(&message.data).unwrap();
-    for frame in &expression.frames {
-        assert!(frame
-            .positions_m
-            .iter()
-            .all(|p| p.iter().all(|x| x.is_finite())));
-        assert!(frame
-            .bulge_m
-            .iter()
-            .chain(&frame.strain_across)
-            .all(|x| x.is_finite()));
-    }
-}
-
 /// The canonical face with its first triangle (f 174/43 156/119 134/220) flattened to aspect
-/// ratio `aspect` (altitude over base): vertex 134 moved to `aspect` × the base's length from
-/// the midpoint of the opposite edge, on the side it came from.
-fn canonical_with_sliver(aspect: f64) -> String {
-    let original = std::fs::read_to_string(canonical_obj()).unwrap();
-    let vertices: Vec<nalgebra::Vector3<f64>> = original
-        .lines()
-        .filter(|l| l.starts_with("v "))
-        .map(|l| {
-            let v: Vec<f64> = l
-                .split_whitespace()
-                .skip(1)
-                .map(|t| t.parse().unwrap())
-                .collect();
-            nalgebra::Vector3::new(v[0], v[1], v[2])
-        })
-        .collect();
+/// ratio `aspect` (altitude over base; 0 = zero area): vertex 134 moved to `aspect` × the base's
+/// length from the midpoint of the opposite edge, on the side it came from. Its other triangles
+/// stretch; the mesh stays manifold.
+fn canonical_with_flattened_triangle(aspect: f64) -> String {
+    let vertices = canonical_vertices();
     let (p, q, r) = (vertices[173], vertices[155], vertices[133]);
     let mid = (p + q) * 0.5;
     let base = q - p;
     let away = (r - mid) - base * ((r - mid).dot(&base) / base.norm_squared());
     let moved = mid + away.normalize() * (aspect * base.norm());
     let mut seen = 0;
-    original
+    std::fs::read_to_string(canonical_obj())
+        .unwrap()
         .lines()
         .map(|line| {
             if line.starts_with("v ") {
@@ -407,55 +318,90 @@ fn canonical_with_sliver(aspect: f64) -> String {
         .collect()
 }
 
+/// Runs the quick smile (with `extra` expression settings) on the face `obj` (MediaPipe
+/// topology) through the binary: its output, and the recorded expression when it succeeded.
+fn quick_smile_on(
+    dir: &std::path::Path,
+    obj: &str,
+    extra: &str,
+) -> (
+    std::process::Output,
+    Option<skinage::skin::ExpressionOutput>,
+) {
+    let mesh = dir.join("face.obj");
+    std::fs::write(&mesh, obj).unwrap();
+    let scene = quick_scene(dir, "canonical.toml", &["quick_smile"], extra);
+    let landmarks = pipelines().join("faces/mediapipe/landmarks.toml");
+    let out = dir.join("run.mcap");
+    let output = skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--face",
+        mesh.to_str().unwrap(),
+        "--landmarks",
+        landmarks.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let expression = output
+        .status
+        .success()
+        .then(|| recorded_expression(&out, "quick_smile"));
+    (output, expression)
+}
+
+fn assert_finite_and_bounded(expression: &skinage::skin::ExpressionOutput) {
+    for frame in &expression.frames {
+        assert!(frame
+            .positions_m
+            .iter()
+            .all(|p| p.iter().all(|x| x.is_finite())));
+        assert!(frame
+            .bulge_m
+            .iter()
+            .all(|d| d.is_finite() && (0.0..=1e-3).contains(d)));
+        assert!(frame.strain_across.iter().all(|e| e.is_finite()));
+    }
+}
+
+#[test]
+fn a_zero_area_triangle_in_the_input_leaves_the_simulation_finite() {
+    let dir = tempfile::tempdir().unwrap();
+    let (output, expression) =
+        quick_smile_on(dir.path(), &canonical_with_flattened_triangle(0.0), "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert!(
+        stdout(&output).contains("degenerate_triangles=1"),
+        "{}",
+        stdout(&output)
+    );
+    assert_finite_and_bounded(&expression.unwrap());
+}
+
 #[test]
 fn slivers_of_aspect_a_thousandth_and_a_ten_thousandth_stay_finite_or_stop_with_a_diagnosis() {
     let dir = tempfile::tempdir().unwrap();
-    let landmarks = pipelines().join("faces/mediapipe/landmarks.toml");
-    let run = |aspect: f64, extra: &str| {
-        let mesh = dir.path().join(format!("sliver{aspect}.obj"));
-        std::fs::write(&mesh, canonical_with_sliver(aspect)).unwrap();
-        let scene = quick_scene(dir.path(), "canonical.toml", &["quick_smile"], extra);
-        let out = dir.path().join("run.mcap");
-        let output = skinage(&[
-            "run",
-            scene.to_str().unwrap(),
-            "--face",
-            mesh.to_str().unwrap(),
-            "--landmarks",
-            landmarks.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        (output, out)
-    };
     for aspect in [1e-3, 1e-4] {
+        let obj = canonical_with_flattened_triangle(aspect);
         // With selective mass scaling the slivers no longer hold the step down.
-        let (output, out) = run(aspect, "min_step_us = 20");
+        let (output, expression) = quick_smile_on(dir.path(), &obj, "min_step_us = 20");
         assert!(output.status.success(), "{}", stderr(&output));
-        assert!(
-            stdout(&output).contains("mass_scaled_vertices="),
-            "{}",
-            stdout(&output)
-        );
-        let recorded = skinage::record::read_run(&out).unwrap();
-        let record = recorded.stage_named("expressions.quick_smile").unwrap();
-        assert!(record.counts["mass_scaled_vertices"] >= 3);
-        assert!(record.counts["step_min_ns"] >= 1_000, "{:?}", record.counts);
-        let message = recorded
-            .messages_on(&record.canonical_topic())
-            .next()
-            .unwrap();
-        let expression = skinage::skin::ExpressionOutput::from_canonical(&message.data).unwrap();
-        for frame in &expression.frames {
-            assert!(frame
-                .positions_m
-                .iter()
-                .all(|p| p.iter().all(|x| x.is_finite())));
-            assert!(frame.bulge_m.iter().all(|d| d.is_finite() && *d <= 1e-3));
-        }
+        let text = stdout(&output);
+        let count = |key: &str| -> u64 {
+            let at = text.find(&format!("{key}=")).unwrap() + key.len() + 1;
+            text[at..]
+                .split_whitespace()
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap()
+        };
+        assert!(count("mass_scaled_vertices") >= 3, "{text}");
+        assert!(count("step_min_ns") >= 1_000, "{text}");
+        assert_finite_and_bounded(&expression.unwrap());
         // Without it, the sliver's explicit limit needs far more steps than allowed: a
         // diagnosis naming the step and the modulus, before anything is written.
-        let (output, _) = run(aspect, "max_steps = 20000");
+        let (output, _) = quick_smile_on(dir.path(), &obj, "max_steps = 20000");
         assert_eq!(output.status.code(), Some(2));
         let message = stderr(&output);
         assert!(

@@ -35,18 +35,9 @@ fn mediapipe_face_keeps_file_order_and_its_counts() {
     assert_eq!(report, Default::default());
     assert_eq!(euler_characteristic(&mesh), 1, "a disc");
     // Vertex i is the file's i-th `v` record, in metres.
-    let text = std::fs::read_to_string(canonical_obj()).unwrap();
-    let records: Vec<[f64; 3]> = text
-        .lines()
-        .filter(|l| l.starts_with("v "))
-        .map(|l| {
-            let v: Vec<f64> = l
-                .split_whitespace()
-                .skip(1)
-                .map(|t| t.parse().unwrap())
-                .collect();
-            [v[0], v[1], v[2]]
-        })
+    let records: Vec<[f64; 3]> = canonical_vertices()
+        .iter()
+        .map(|v| [v.x, v.y, v.z])
         .collect();
     for (i, r) in records.iter().enumerate() {
         let p = mesh.vertex_positions_m[i];

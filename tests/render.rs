@@ -144,16 +144,7 @@ fn the_bump_layer_is_zero_where_no_wrinkle_line_runs() {
 
 #[test]
 fn two_renders_of_the_same_inputs_are_identical() {
-    let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(pipelines().join("aging.toml"))
-        .unwrap()
-        .replace("subdivision = 2", "subdivision = 0")
-        .replace(
-            "texture_resolution = 1024",
-            "texture_resolution = 256\npanel_size = [128, 144]",
-        );
-    let path = pipelines().join("aging.toml");
-    let scene = skinage::scene::Scene::parse(&path, text.into_bytes()).unwrap();
+    let scene = small_aging_scene(256, [128, 144]);
     let first = skinage::pipeline::run_products(&scene).unwrap();
     let second = skinage::pipeline::run_products(&scene).unwrap();
     let (a, b) = (first.render.unwrap(), second.render.unwrap());
@@ -166,20 +157,11 @@ fn two_renders_of_the_same_inputs_are_identical() {
     };
     assert_eq!(deepest("height.age20"), 0);
     assert!(deepest("height.age70") > deepest("height.age30"));
-    drop(dir);
 }
 
 #[test]
 fn verify_decodes_every_carried_picture_and_catches_a_swapped_one() {
-    let text = std::fs::read_to_string(pipelines().join("aging.toml"))
-        .unwrap()
-        .replace("subdivision = 2", "subdivision = 0")
-        .replace(
-            "texture_resolution = 1024",
-            "texture_resolution = 128\npanel_size = [64, 72]",
-        );
-    let path = pipelines().join("aging.toml");
-    let scene = skinage::scene::Scene::parse(&path, text.into_bytes()).unwrap();
+    let scene = small_aging_scene(128, [64, 72]);
     let mut log = skinage::pipeline::run(&scene).unwrap();
     let bytes = skinage::record::encode_run(&log).unwrap();
     let run = skinage::record::decode_run(std::path::Path::new("good.mcap"), &bytes).unwrap();

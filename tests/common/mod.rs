@@ -161,3 +161,55 @@ pub fn scene_until_muscles(name: &str) -> skinage::scene::Scene {
     scene.aging = None;
     scene
 }
+
+/// The canonical face's vertices as its file gives them (centimetres), vertex i the i-th `v`.
+pub fn canonical_vertices() -> Vec<nalgebra::Vector3<f64>> {
+    std::fs::read_to_string(canonical_obj())
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("v "))
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .skip(1)
+                .map(|t| t.parse().unwrap())
+                .collect();
+            nalgebra::Vector3::new(v[0], v[1], v[2])
+        })
+        .collect()
+}
+
+/// Root-mean-square distance between two equally long point lists.
+pub fn rms_distance(a: &[nalgebra::Vector3<f64>], b: &[nalgebra::Vector3<f64>]) -> f64 {
+    (a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).norm_squared())
+        .sum::<f64>()
+        / a.len() as f64)
+        .sqrt()
+}
+
+/// Expression `name` as recorded in the run file `run`.
+pub fn recorded_expression(run: &Path, name: &str) -> skinage::skin::ExpressionOutput {
+    let run = skinage::record::read_run(run).unwrap();
+    let record = run.stage_named(&format!("expressions.{name}")).unwrap();
+    let message = run.messages_on(&record.canonical_topic()).next().unwrap();
+    skinage::skin::ExpressionOutput::from_canonical(&message.data).unwrap()
+}
+
+/// `pipelines/aging.toml` made small for tests: the unrefined face, `resolution`² layers and
+/// `panel` pictures.
+pub fn small_aging_scene(resolution: usize, panel: [usize; 2]) -> skinage::scene::Scene {
+    let path = pipelines().join("aging.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("subdivision = 2", "subdivision = 0")
+        .replace(
+            "texture_resolution = 1024",
+            &format!(
+                "texture_resolution = {resolution}\npanel_size = [{}, {}]",
+                panel[0], panel[1]
+            ),
+        );
+    skinage::scene::Scene::parse(&path, text.into_bytes()).unwrap()
+}
