@@ -19,13 +19,15 @@
 //! **Long holds.** A repertoire hold longer than `simulated_hold_s` is simulated for
 //! `simulated_hold_s` (by then the skin has stopped moving: many damping times τ) and the rest
 //! of the hold adds (hold − simulated)·d_hold, d_hold the bulge at the simulated hold's end —
-//! the exact remainder of the sum for skin at rest under a held contraction.
+//! the remainder of the sum for skin at rest under a held contraction (the skin still creeps a
+//! little on its soft springs: within 1 % after 0.3 s, `tests/aging.rs`).
 //!
 //! **Why the sum is cheap enough.** Aging runs the explicit step with a high selective mass
 //! scaling floor (`min_step_us`, 250 µs by default): the skin is driven over 0.3 s onsets and
 //! damped in τ ≈ 30 ms, so the added inertia moves the stiff elements' periods from microseconds
 //! to below a millisecond — still far faster than the loading — and leaves the quasi-static
-//! bulges unchanged (measured on the smile at refinement 2: peak bulge 404 µm with and without).
+//! bulges unchanged (`scripts/check-mass-scaling.sh`: the smile at refinement 2 peaks at 404 µm
+//! with and without, in 6,477 steps instead of 523,835).
 
 pub mod trends;
 
