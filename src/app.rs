@@ -49,6 +49,12 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             println!("wrote {} faces into {}", written.len(), out.display());
             Ok(Outcome::Success)
         }
+        Command::Study {
+            scene,
+            out,
+            expression,
+            threads,
+        } => study_command(&Scene::load(&scene)?, &out, expression.as_deref(), threads),
         Command::Diff { a, b } => diff_command(&a, &b),
         Command::Golden {
             action,
@@ -287,6 +293,37 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     builder.build().context("cannot start the worker threads")
 }
 
+fn study_command(
+    scene: &Scene,
+    out: &Path,
+    expression: Option<&str>,
+    threads: Option<usize>,
+) -> Result<Outcome> {
+    let pool = thread_pool(threads)?;
+    let study = pool.install(|| {
+        crate::study::run_study(scene, expression, |row| {
+            let outcome = match (&row.errors, &row.failure) {
+                (Some(e), _) => format!(
+                    "position RMS {:.2} µm, bulge RMS {:.2} µm",
+                    e.position_rms_m * 1e6,
+                    e.bulge_rms_m * 1e6
+                ),
+                (None, failure) => format!("stopped: {}", failure.as_deref().unwrap_or("?")),
+            };
+            eprintln!(
+                "{:<44} {:>9.3} s {:>9} steps  {outcome}",
+                row.setting.label(),
+                row.wall_s,
+                row.steps
+            );
+        })
+    })?;
+    for path in crate::study::write_study(&study, out)? {
+        println!("wrote {}", path.display());
+    }
+    Ok(Outcome::Success)
+}
+
 /// The scene file, with its face replaced when the command line names another.
 fn load_scene(path: &Path, face: FaceOverride) -> Result<Scene> {
     let scene = Scene::load(path)?;
@@ -316,6 +353,9 @@ fn run_command(scene: &Scene, out: Option<PathBuf>, threads: Option<usize>) -> R
         print_stage_line(&stage.record);
         for warning in &stage.record.warnings {
             println!("    warning: {warning}");
+        }
+        for note in &stage.record.notes {
+            println!("    note: {note}");
         }
     }
     println!("wrote {}", out.display());
@@ -523,6 +563,7 @@ fn inspect_json(run: &RecordedRun) -> serde_json::Value {
                 "inputs": s.inputs.iter().map(|i| serde_json::json!({"label": i.label, "sha256": i.sha256.to_hex()})).collect::<Vec<_>>(),
                 "counts": s.counts,
                 "warnings": s.warnings,
+                "notes": s.notes,
                 "wall_s": s.wall_s,
             })
         })

@@ -204,7 +204,7 @@ pub fn manifest_json(scene: &Scene, results: &[FaceResult]) -> String {
 
 /// `manifest.csv`: one row per face and stage (a failed face: one row with its error).
 pub fn manifest_csv(results: &[FaceResult]) -> String {
-    let quote = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+    let quote = crate::csv::quoted;
     let mut out = String::from("face,status,error,stage,key,output,stage_wall_s\n");
     for r in results {
         let (status, error) = status_word(&r.status);

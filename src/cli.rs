@@ -120,6 +120,23 @@ pub enum Command {
         #[arg(long, default_value = "0/1")]
         shard: crate::batch::Shard,
     },
+    /// Simulate one expression of a scene under a grid of accuracy settings against a reference
+    /// (the scene's finest level, explicit at the stability limit) and write study.csv,
+    /// study.md and pareto.png into the --out folder.
+    Study {
+        /// Scene file (TOML) with an `[expressions]` section; its `subdivision` is the finest
+        /// level studied.
+        scene: PathBuf,
+        /// Folder for the study's files.
+        #[arg(long)]
+        out: PathBuf,
+        /// The expression to study (default: the first of the scene's run list).
+        #[arg(long)]
+        expression: Option<String>,
+        /// Worker threads (default: all cores); timings are for this many.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Write a dataset of synthetic faces (MediaPipe topology, each with its landmark file).
     SynthFaces {
         #[arg(long)]

@@ -1,6 +1,10 @@
 use clap::Parser;
 use std::process::ExitCode;
 
+// Counts heap bytes for `skinage study`'s peak-memory column.
+#[global_allocator]
+static ALLOCATOR: skinage::memory::CountingAllocator = skinage::memory::CountingAllocator;
+
 fn main() -> ExitCode {
     let cli = skinage::cli::Cli::parse();
     match skinage::app::run(cli) {

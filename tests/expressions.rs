@@ -408,5 +408,264 @@ fn slivers_of_aspect_a_thousandth_and_a_ten_thousandth_stay_finite_or_stop_with_
             message.contains("explicit step limit") && message.contains("steps"),
             "{message}"
         );
+        // It names the element: the flattened triangle is the face's first.
+        assert!(message.contains("set by triangle 0 "), "{message}");
+    }
+}
+
+/// The face, anatomy and muscles of the canonical face at `level`, with the quick smile.
+fn quick_smile_model(
+    dir: &std::path::Path,
+    level: u32,
+    min_step_s: f64,
+) -> (
+    Scene,
+    skinage::pipeline::RunProducts,
+    skinage::skin::SkinModel,
+    Vec<f64>,
+) {
+    let path = quick_scene(dir, "canonical.toml", &["quick_smile"], "");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("subdivision = 0", &format!("subdivision = {level}"));
+    std::fs::write(&path, text).unwrap();
+    let scene = Scene::load(&path).unwrap();
+    let expression = scene.expressions.as_ref().unwrap().expressions[0].clone();
+    let mut until_muscles = scene.clone();
+    until_muscles.expressions = None;
+    let products = skinage::pipeline::run_products(&until_muscles).unwrap();
+    let muscles = products.muscles.as_ref().unwrap();
+    let peaks = expression.peak_contractions(&muscles.muscles);
+    let active = skinage::skin::active_vertices(
+        &products.face.vertex_positions_m,
+        &muscles.ties,
+        &peaks,
+        0.025,
+    );
+    let model = skinage::skin::SkinModel::new(
+        &products.face,
+        &products.anatomy.as_ref().unwrap().vertex_regions,
+        muscles,
+        &scene.materials,
+        skinage::skin::ModelOptions {
+            strain_model: skinage::skin::StrainModel::Paper,
+            mass_model: skinage::skin::MassModel::Lumped,
+            min_step_s,
+        },
+        Some(&active),
+    );
+    (scene, products, model, peaks)
+}
+
+#[test]
+fn a_triangle_inverted_mid_run_stays_finite_and_bounded() {
+    use skinage::skin::RUNAWAY_DISPLACEMENT_M;
+    let dir = tempfile::tempdir().unwrap();
+    let (_, _, model, peaks) = quick_smile_model(dir.path(), 0, 0.0);
+    let mut state = model.rest_state();
+    let mut scratch = model.scratch();
+    let mut summary = model.respond_into(&state.positions_m, &mut scratch);
+    // Explicit steps at the stability limit with the smile's muscles at `c` of their peak.
+    let advance = |state: &mut skinage::skin::SkinState,
+                   scratch: &mut skinage::skin::Scratch,
+                   summary: &mut skinage::skin::StepSummary,
+                   c: f64,
+                   duration_s: f64| {
+        let contractions: Vec<f64> = peaks.iter().map(|p| p * c).collect();
+        let mut t = 0.0;
+        while t < duration_s {
+            let dt = model.stable_step_s(summary.stiffest_modulus_pa);
+            *summary = model.step(state, scratch, &contractions, dt);
+            t += dt;
+            assert!(
+                state
+                    .positions_m
+                    .iter()
+                    .all(|p| p.iter().all(|x| x.is_finite())),
+                "non-finite position at t = {t}"
+            );
+        }
+    };
+    advance(&mut state, &mut scratch, &mut summary, 1.0, 0.02);
+    // Mirror one corner of the triangle with the most-moved vertex across its opposite edge:
+    // the triangle is now inside out, mid-run, moving.
+    let moved = (0..model.vertex_count())
+        .max_by(|&a, &b| {
+            let d = |j: usize| (state.positions_m[j] - model.rest_positions_m[j]).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap() as u32;
+    let slot = model
+        .triangle_vertices
+        .iter()
+        .position(|t| t.contains(&moved))
+        .unwrap();
+    let [a, b, c] = model.triangle_vertices[slot].map(|v| v as usize);
+    let normal = |s: &skinage::skin::SkinState| {
+        let p = &s.positions_m;
+        (p[b] - p[a]).cross(&(p[c] - p[a]))
+    };
+    let before = normal(&state);
+    let (p, q) = (state.positions_m[b], state.positions_m[c]);
+    let axis = (q - p).normalize();
+    let offset = state.positions_m[a] - p;
+    state.positions_m[a] = p + axis * (2.0 * offset.dot(&axis)) - offset;
+    assert!(
+        normal(&state).dot(&before) < 0.0,
+        "the triangle is inverted"
+    );
+    summary = model.respond_into(&state.positions_m, &mut scratch);
+    assert!(summary.stiffest_modulus_pa.is_finite());
+    let energy_after_inversion = model.kinetic_energy_j(&state);
+    advance(&mut state, &mut scratch, &mut summary, 1.0, 0.03);
+    advance(&mut state, &mut scratch, &mut summary, 0.0, 0.3);
+    let farthest = state
+        .positions_m
+        .iter()
+        .zip(&model.rest_positions_m)
+        .map(|(x, r)| (x - r).norm())
+        .fold(0.0, f64::max);
+    // A membrane cannot tell a triangle from its mirror image, so the fold may stay; nothing
+    // runs away and every number stays finite. (It does not settle: the neighbours the mirrored
+    // corner crushes keep the fold ringing, kinetic energy ~35 times what it was just after the
+    // inversion, 0.3 s after the release. A step limit that follows the crushed neighbours'
+    // stiffness, λ²·E_t + S, makes the principal measure's 1/λ³ forces visible and the step
+    // collapses instead: open work, reported.)
+    assert!(farthest < 0.2 * RUNAWAY_DISPLACEMENT_M, "{farthest} m");
+    let energy_at_end = model.kinetic_energy_j(&state);
+    assert!(energy_at_end.is_finite() && energy_after_inversion.is_finite());
+    assert!(summary.stiffest_modulus_pa.is_finite());
+}
+
+#[test]
+fn real_skin_at_the_finest_refinement_level_stays_finite_and_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let level = skinage::scene::MAX_SUBDIVISION_LEVEL;
+    // The aging stage's mass-scaling floor: without it level 4's 0.6 µm-thin steps would need
+    // about 10⁵ steps for 60 ms, each over 230,000 triangles.
+    let (scene, products, model, peaks) = quick_smile_model(dir.path(), level, 250e-6);
+    assert_eq!(products.face.triangle_count(), 898 * 4usize.pow(level));
+    let expression = &scene.expressions.as_ref().unwrap().expressions[0];
+    let settings = skinage::skin::SimulationSettings {
+        min_step_s: 250e-6,
+        mass_model: skinage::skin::MassModel::Lumped,
+        ..scene.expressions.as_ref().unwrap().settings
+    };
+    let run = skinage::skin::simulate_expression(
+        &model,
+        expression,
+        &peaks,
+        products.face.triangle_count(),
+        &settings,
+    )
+    .unwrap();
+    assert_finite_and_bounded(&run);
+    let peak_displacement = run
+        .frames
+        .iter()
+        .flat_map(|f| {
+            f.positions_m
+                .iter()
+                .zip(&model.rest_positions_m)
+                .map(|(x, r)| (x - r).norm())
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        (1e-4..0.02).contains(&peak_displacement),
+        "{peak_displacement} m"
+    );
+    assert!(run
+        .frames
+        .iter()
+        .any(|f| f.bulge_m.iter().any(|&d| d > 1e-6)));
+}
+
+/// The canonical face with every vertex moved by up to `jitter` (cm, the file's unit) in a
+/// pseudo-random direction drawn from `seed`.
+fn jittered_canonical_obj(jitter: f64, seed: u64) -> String {
+    let text = std::fs::read_to_string(canonical_obj()).unwrap();
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let mut out = String::new();
+    for line in text.lines() {
+        match line.strip_prefix("v ") {
+            Some(rest) => {
+                let v: Vec<f64> = rest
+                    .split_whitespace()
+                    .map(|t| t.parse().unwrap())
+                    .collect();
+                out += &format!(
+                    "v {} {} {}\n",
+                    v[0] + jitter * uniform(),
+                    v[1] + jitter * uniform(),
+                    v[2] + jitter * uniform()
+                );
+            }
+            None => {
+                out += line;
+                out.push('\n');
+            }
+        }
+    }
+    out
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 12, failure_persistence: None, .. proptest::prelude::ProptestConfig::default() })]
+    /// Random meshes (every vertex jittered by up to 1.5 mm, a sizeable part of the canonical
+    /// face's 3–10 mm edges) and random skin (moduli, knee, ratio, compression factor, damping,
+    /// springs): the quick smile either finishes with every number finite and bounded or stops
+    /// with a diagnosis; it never writes NaN and never panics.
+    #[test]
+    fn random_meshes_and_skins_stay_finite_or_stop_with_a_diagnosis(
+        jitter_cm in 0.0f64..0.15,
+        seed in 0u64..1_000_000,
+        e1_mpa in 0.03f64..0.5,
+        ratio in 10.0f64..1000.0,
+        knee in 0.1f64..0.6,
+        compression in 0.0f64..0.1,
+        damping_ms in 5.0f64..100.0,
+        springs in 0.3f64..3.0,
+    ) {
+        let dir = tempfile::tempdir().unwrap();
+        let mesh = dir.path().join("face.obj");
+        std::fs::write(&mesh, jittered_canonical_obj(jitter_cm, seed)).unwrap();
+        let mut materials = String::new();
+        for region in ["forehead", "glabella", "periorbital", "nose", "cheek", "perioral", "chin", "jaw", "neck"] {
+            materials += &format!(
+                "[materials.{region}]\ne1_mpa = {e1_mpa}\ne2_mpa = {}\ntransition_strain = {knee}\ncompression_factor = {compression}\ndamping_time_ms = {damping_ms}\nconnective_stiffness_mpa_per_m = {}\n",
+                e1_mpa * ratio,
+                springs, // the defaults are 0.5–1.5 MPa/m (3 kPa over 2–6 mm)
+            );
+        }
+        let path = quick_scene(dir.path(), "canonical.toml", &["quick_smile"], "min_step_us = 20\nmax_steps = 200000");
+        let text = std::fs::read_to_string(&path).unwrap() + "\n" + &materials;
+        std::fs::write(&path, text).unwrap();
+        let scene = Scene::load(&path)
+            .unwrap()
+            .with_face(mesh, None, None, Some(pipelines().join("faces/mediapipe/landmarks.toml")))
+            .unwrap();
+        match skinage::pipeline::run_products(&scene) {
+            Ok(products) => {
+                let run = &products.expressions[0];
+                assert_finite_and_bounded(run);
+                for frame in &run.frames {
+                    for (p, r) in frame.positions_m.iter().zip(&products.face.vertex_positions_m) {
+                        proptest::prop_assert!((p - r.coords).norm() < skinage::skin::RUNAWAY_DISPLACEMENT_M);
+                    }
+                }
+            }
+            Err(error) => {
+                let message = error.to_string();
+                proptest::prop_assert!(message.contains("quick_smile") && !message.contains("NaN"), "{}", message);
+            }
+        }
     }
 }

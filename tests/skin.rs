@@ -466,3 +466,40 @@ fn a_run_away_vertex_is_found_beyond_the_limit_and_only_there() {
     assert_eq!(vertex, 3);
     assert!((distance - 0.04 * 2f64.sqrt()).abs() < 1e-15);
 }
+
+#[test]
+fn a_crushed_principal_triangle_has_finite_forces_continuous_at_the_crush_floor() {
+    use skinage::skin::kernel::CRUSH_STRETCH;
+    let p = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(0.01, 0.0, 0.0),
+        Vector3::new(0.004, 0.008, 0.0),
+    ];
+    // The principal direction is y: the wrinkle segment runs along x.
+    let rest = TriangleRest::new(p, &material(), Some(Vector3::y())).unwrap();
+    let squeezed = |lambda: f64| {
+        let x = p.map(|v| Vector3::new(v.x * lambda, v.y, v.z));
+        respond(&rest, &x).forces_n[1].x
+    };
+    let (below, above) = (
+        squeezed(CRUSH_STRETCH - 1e-7),
+        squeezed(CRUSH_STRETCH + 1e-7),
+    );
+    assert!(
+        (below - above).abs() <= 1e-5 * above.abs(),
+        "{below} N vs {above} N"
+    );
+    // Crushed further, the force grows linearly, not as 1/λ³: at λ = 10⁻⁶ it is
+    // (w′ − k·λ_c) / w′ times the floor's force. By hand for this skin (E1 0.1 MPa, E2 21 MPa,
+    // knee 0.3, κ 0.01): across the segment ε = 1, σ = 14.73 MPa; w′ = −0.042 − 14.73/0.25 =
+    // −58.96 MPa; k = 0.21 + 21/0.0625 + 2·14.73/0.125 = 571.9 MPa; ratio (58.96 + 285.95)/58.96
+    // = 5.850. The 1/λ³ law would give 10¹⁷.
+    let crushed = squeezed(1e-6);
+    assert!(crushed.is_finite());
+    let ratio = crushed / above;
+    assert!(
+        (ratio - 5.850).abs() < 0.01,
+        "{crushed} N vs {above} N: {ratio}"
+    );
+    assert!(crushed.signum() == above.signum());
+}

@@ -85,6 +85,7 @@ pub(super) fn run_anatomy_stage(
         output,
         counts,
         warnings: Vec::new(),
+        notes: Vec::new(),
         views: vec![lines_view("/anatomy/key_points", &sets)],
     })
 }
@@ -231,6 +232,7 @@ pub(super) fn run_muscles_stage(
         output,
         counts,
         warnings,
+        notes: Vec::new(),
         views,
     })
 }

@@ -178,10 +178,54 @@ pub(super) fn run_expression_stage(
             ));
         }
     }
+    let notes = vec![step_note(model, &output, &plan.settings)];
     Ok(StageResult {
         output,
         counts,
         warnings: Vec::new(),
+        notes,
         views,
     })
+}
+
+/// The step the run used and what set it.
+pub(super) fn step_note(
+    model: &SkinModel,
+    output: &ExpressionOutput,
+    settings: &skin::SimulationSettings,
+) -> String {
+    let taken = format!(
+        "{} steps ({} with a triangle past its knee), Δt {:.3e} to {:.3e} s",
+        output.steps, output.stiff_steps, output.smallest_step_s, output.largest_step_s
+    );
+    let scaling = if settings.min_step_s > 0.0 {
+        format!(
+            "; selective mass scaling to a {:.0} µs floor raised the mass of {} vertices (+{:.3} % of the total)",
+            settings.min_step_s * 1e6,
+            model.mass_scaled_vertices,
+            model.added_mass_fraction * 100.0
+        )
+    } else {
+        String::new()
+    };
+    let mut scratch = model.scratch();
+    let at_rest = model.step_limit(
+        model
+            .respond_into(&model.rest_positions_m, &mut scratch)
+            .stiffest_modulus_pa,
+    );
+    let stiffest_e2 = model
+        .triangle_rest
+        .iter()
+        .map(|r| r.e2_pa)
+        .fold(0.0, f64::max);
+    let past_knee = model.step_limit(stiffest_e2);
+    match settings.integrator {
+        skin::Integrator::Explicit => format!(
+            "explicit: {taken}. The limit is recomputed every step from the stiffest element: at rest {at_rest}; with a triangle past its knee in tension (E2) {past_knee}{scaling}"
+        ),
+        skin::Integrator::Implicit { step_s, tolerance } => format!(
+            "implicit: {taken}, fixed by the scene at {step_s:.3e} s (Newton–CG to a relative residual of {tolerance:e}); the explicit limit would be, at rest, {at_rest}"
+        ),
+    }
 }

@@ -100,6 +100,7 @@ pub(super) fn run_face_stage(face: &FaceSpec) -> Result<StageResult<FaceStageOut
         output: FaceStageOutput { mesh: refined },
         counts,
         warnings,
+        notes: Vec::new(),
         views,
     })
 }

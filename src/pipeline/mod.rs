@@ -56,6 +56,8 @@ pub struct StageResult<T> {
     pub output: T,
     pub counts: BTreeMap<String, u64>,
     pub warnings: Vec<String>,
+    /// See [`StageRecord::notes`].
+    pub notes: Vec<String>,
     pub views: Vec<ViewMessage>,
 }
 
@@ -89,6 +91,7 @@ pub fn record_stage<T: CanonicalEncode, E>(
             output: Sha256Digest::of(&canonical_output),
             counts: result.counts,
             warnings: result.warnings,
+            notes: result.notes,
             wall_s,
         },
         canonical_output,
@@ -383,6 +386,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
                                 (deepest * 1e6).round() as u64,
                             )]),
                             warnings: Vec::new(),
+                            notes: Vec::new(),
                             views: Vec::new(),
                         })
                     },

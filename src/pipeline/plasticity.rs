@@ -99,6 +99,7 @@ pub(super) fn run_plasticity_stage(
         output,
         counts,
         warnings: Vec::new(),
+        notes: Vec::new(),
         views,
     })
 }

@@ -207,6 +207,7 @@ pub(super) fn run_render_stage(
         output: RenderOutput { images },
         counts,
         warnings: Vec::new(),
+        notes: Vec::new(),
         views,
     })
 }

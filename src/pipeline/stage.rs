@@ -103,6 +103,8 @@ pub struct StageRecord {
     pub counts: BTreeMap<String, u64>,
     /// Survivable problems, one line each.
     pub warnings: Vec<String>,
+    /// How the stage ran, where a reader needs to know why (the step used and what set it).
+    pub notes: Vec<String>,
     /// Wall-clock seconds the stage took; the one field that is not reproducible.
     pub wall_s: f64,
 }

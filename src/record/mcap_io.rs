@@ -123,6 +123,10 @@ fn stage_metadata(record: &StageRecord, topic: &str) -> BTreeMap<String, String>
             "warnings".into(),
             serde_json::to_string(&record.warnings).unwrap_or_default(),
         ),
+        (
+            "notes".into(),
+            serde_json::to_string(&record.notes).unwrap_or_default(),
+        ),
         ("wall_s".into(), format!("{:.6}", record.wall_s)),
     ])
 }
@@ -503,6 +507,11 @@ fn parse_stage_metadata(
         serde_json::from_str(field("counts")?).map_err(|e| bad(format!("`counts`: {e}")))?;
     let warnings: Vec<String> =
         serde_json::from_str(field("warnings")?).map_err(|e| bad(format!("`warnings`: {e}")))?;
+    // Runs written before notes existed have none.
+    let notes: Vec<String> = match fields.get("notes") {
+        None => Vec::new(),
+        Some(text) => serde_json::from_str(text).map_err(|e| bad(format!("`notes`: {e}")))?,
+    };
     let wall_s = field("wall_s")?
         .parse::<f64>()
         .map_err(|_| bad("`wall_s` is not a number".into()))?;
@@ -516,6 +525,7 @@ fn parse_stage_metadata(
         output: digest("output")?,
         counts,
         warnings,
+        notes,
         wall_s,
     })
 }

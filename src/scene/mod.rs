@@ -29,6 +29,7 @@
 //! mass_model = "paper"      # "paper" (§3.2's L_j and area accelerations) | "lumped"
 //! integrator = "explicit"   # "explicit" (at the stability limit) | "implicit" (needs lumped)
 //! implicit_step_ms = 2      # the implicit integrator's step
+//! implicit_tolerance = 1e-6 # Newton and CG stop at this residual relative to the step's first
 //! min_step_us = 0           # explicit: selective mass scaling floor (0 = off; reported)
 //! active_margin_mm = 25     # skin farther than this from the driven skin is held at rest
 //!
@@ -93,6 +94,7 @@ struct RawExpressions {
     max_steps: Option<u64>,
     integrator: Option<RawIntegrator>,
     implicit_step_ms: Option<f64>,
+    implicit_tolerance: Option<f64>,
     min_step_us: Option<f64>,
     active_margin_mm: Option<f64>,
 }
@@ -816,8 +818,16 @@ fn expression_plan(
                     &|v| v > 0.0 && v <= 100.0,
                     "a step above 0 and at most 100 ms",
                 )?;
+                let tolerance = number(
+                    "expressions.implicit_tolerance",
+                    raw.implicit_tolerance
+                        .unwrap_or(crate::skin::implicit::ImplicitSettings::default().tolerance),
+                    &|v| (1e-14..=0.1).contains(&v),
+                    "a relative residual from 1e-14 to 0.1",
+                )?;
                 Integrator::Implicit {
                     step_s: step_ms * 1e-3,
+                    tolerance,
                 }
             }
         },

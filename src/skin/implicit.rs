@@ -8,7 +8,10 @@
 //! gradient of an energy, so K is the symmetric Hessian). Masses are lumped (ρ·h·A): the paper's
 //! two masses have no single mass matrix. Damping is then applied exactly, v ← v·e^(−Δt/τ).
 //! Unconditionally stable for a convex energy; where compression makes it locally non-convex,
-//! CG stops at the first direction of non-positive curvature and Newton continues from there.
+//! CG stops at the first direction of non-positive curvature, and the line search keeps only a
+//! Newton step that lowers the residual. (Before the line search and the inexact solves, CG was
+//! asked for 1e-6 every Newton iteration — below what the finite-difference products resolve, so
+//! it ran to its cap — and a 5 ms step on the refined face ran away.)
 
 // Index loops over several parallel per-vertex arrays read more plainly than five-way zips.
 #![allow(clippy::needless_range_loop)]
@@ -21,7 +24,8 @@ use nalgebra::Vector3;
 pub struct ImplicitSettings {
     pub newton_iterations: usize,
     pub cg_iterations: usize,
-    /// Newton stops when |g| ≤ tolerance · |Δt·f(xₙ)| (+ a floor); CG at the same relative level.
+    /// Newton stops when |g| ≤ tolerance · |g| at the step's start (+ a floor); each CG solve
+    /// stops at its inexact-Newton share of |g| (see [`implicit_step`]).
     pub tolerance: f64,
 }
 
@@ -48,9 +52,15 @@ pub struct ImplicitWork {
     p: Vec<Vector3<f64>>,
     ap: Vec<Vector3<f64>>,
     delta: Vec<Vector3<f64>>,
+    dv_trial: Vec<Vector3<f64>>,
+    x_trial: Vec<Vector3<f64>>,
+    f_trial: Vec<Vector3<f64>>,
+    g_trial: Vec<Vector3<f64>>,
     stiffness: Vec<f64>,
     pub newton_iterations: u64,
     pub cg_iterations: u64,
+    /// Newton steps halved by the line search.
+    pub halvings: u64,
 }
 
 impl ImplicitWork {
@@ -68,10 +78,15 @@ impl ImplicitWork {
             z: zero.clone(),
             p: zero.clone(),
             ap: zero.clone(),
-            delta: zero,
+            delta: zero.clone(),
+            dv_trial: zero.clone(),
+            x_trial: zero.clone(),
+            f_trial: zero.clone(),
+            g_trial: zero,
             stiffness: model.stiffness_estimate_n_per_m(),
             newton_iterations: 0,
             cg_iterations: 0,
+            halvings: 0,
         }
     }
 }
@@ -80,7 +95,48 @@ fn dot(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
 }
 
+/// Largest share of the residual each Newton system is solved to (the inexact-Newton forcing
+/// term's cap; it tightens as Newton converges).
+const MAX_FORCING: f64 = 0.1;
+/// Halvings of a Newton step before the step is given up on.
+const MAX_HALVINGS: usize = 6;
+
+/// Trial velocities `dv + lambda·delta`: positions, forces and residual into the trial buffers;
+/// returns |g|.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_trial(
+    model: &SkinModel,
+    state: &SkinState,
+    scratch: &mut Scratch,
+    work: &mut ImplicitWork,
+    contractions: &[f64],
+    dt_s: f64,
+    lambda: f64,
+) -> f64 {
+    let mass = &model.lumped_mass_kg;
+    for j in 0..model.vertex_count() {
+        work.dv_trial[j] = work.dv[j] + work.delta[j] * lambda;
+        work.x_trial[j] =
+            state.positions_m[j] + (state.velocities_m_s[j] + work.dv_trial[j]) * dt_s;
+    }
+    model.forces_into(&work.x_trial, contractions, scratch, &mut work.f_trial);
+    for j in 0..model.vertex_count() {
+        work.g_trial[j] = if mass[j] > 0.0 {
+            work.dv_trial[j] * mass[j] - work.f_trial[j] * dt_s
+        } else {
+            Vector3::zeros()
+        };
+    }
+    dot(&work.g_trial, &work.g_trial).sqrt()
+}
+
 /// One backward-Euler step of `dt_s`.
+///
+/// Newton on g(Δv) = M·Δv − Δt·f(xₙ + Δt·(vₙ + Δv)) = 0, each system solved by CG only as far
+/// as the Newton iterate needs (inexact Newton: to a share of |g| that falls from 0.1 as |g|
+/// does), and each Newton step halved until |g| decreases (a backtracking line search on |g|:
+/// where compression makes the energy non-convex a full step can overshoot, and a step that
+/// never decreases |g| is not taken).
 pub fn implicit_step(
     model: &SkinModel,
     state: &mut SkinState,
@@ -94,27 +150,17 @@ pub fn implicit_step(
     let mass = &model.lumped_mass_kg;
     let free = |j: usize| mass[j] > 0.0;
     work.dv.iter_mut().for_each(|d| *d = Vector3::zeros());
-    let mut reference = 0.0;
-    for newton in 0..settings.newton_iterations {
-        for j in 0..n {
-            work.x[j] = state.positions_m[j] + (state.velocities_m_s[j] + work.dv[j]) * dt_s;
-        }
-        model.forces_into(&work.x, contractions, scratch, &mut work.f);
-        for j in 0..n {
-            work.g[j] = if free(j) {
-                work.dv[j] * mass[j] - work.f[j] * dt_s
-            } else {
-                Vector3::zeros()
-            };
-        }
-        let residual = dot(&work.g, &work.g).sqrt();
-        if newton == 0 {
-            reference = residual.max(1e-300);
-        }
-        work.newton_iterations += 1;
+    work.delta.iter_mut().for_each(|d| *d = Vector3::zeros());
+    let mut residual = evaluate_trial(model, state, scratch, work, contractions, dt_s, 0.0);
+    std::mem::swap(&mut work.x, &mut work.x_trial);
+    std::mem::swap(&mut work.f, &mut work.f_trial);
+    std::mem::swap(&mut work.g, &mut work.g_trial);
+    let reference = residual.max(1e-300);
+    for _ in 0..settings.newton_iterations {
         if residual <= settings.tolerance * reference || residual < 1e-18 {
             break;
         }
+        work.newton_iterations += 1;
         // CG on (M − Δt²K)·δ = −g, preconditioner diag(M + Δt²·k).
         let precondition =
             |j: usize, v: Vector3<f64>| v / (mass[j] + dt_s * dt_s * work.stiffness[j]).max(1e-300);
@@ -129,7 +175,10 @@ pub fn implicit_step(
             work.p[j] = work.z[j];
         }
         let mut rz = dot(&work.r, &work.z);
-        let target = settings.tolerance * dot(&work.r, &work.r).sqrt();
+        let forcing = (MAX_FORCING * (residual / reference).sqrt())
+            .max(0.5 * settings.tolerance * reference / residual)
+            .min(MAX_FORCING);
+        let target = forcing * residual;
         for _ in 0..settings.cg_iterations {
             work.cg_iterations += 1;
             let p_norm = dot(&work.p, &work.p).sqrt();
@@ -176,9 +225,26 @@ pub fn implicit_step(
                 work.p[j] = work.z[j] + work.p[j] * beta;
             }
         }
-        for j in 0..n {
-            work.dv[j] += work.delta[j];
+        let mut lambda = 1.0;
+        let mut accepted = false;
+        for _ in 0..=MAX_HALVINGS {
+            let trial = evaluate_trial(model, state, scratch, work, contractions, dt_s, lambda);
+            if trial < residual {
+                residual = trial;
+                accepted = true;
+                break;
+            }
+            work.halvings += 1;
+            lambda *= 0.5;
         }
+        if !accepted {
+            // No step along δ lowers |g|: keep the last iterate rather than climb.
+            break;
+        }
+        std::mem::swap(&mut work.dv, &mut work.dv_trial);
+        std::mem::swap(&mut work.x, &mut work.x_trial);
+        std::mem::swap(&mut work.f, &mut work.f_trial);
+        std::mem::swap(&mut work.g, &mut work.g_trial);
     }
     for j in 0..n {
         if !free(j) {

@@ -114,6 +114,13 @@ fn tangent(m: &TriangleRest, strain: f64) -> f64 {
     }
 }
 
+/// The principal measure's floor on the stretch along the wrinkle segment. Incompressibility at
+/// constant thickness gives the stretch across as 1/λ, so the energy grows as 1/λ and its forces
+/// as 1/λ³ when the segment is crushed: a triangle folded over by its neighbours (tested: one
+/// inverted mid-run) made them unbounded. Below a stretch of ½ — 100 % strain across, far past
+/// any knee and any expression — the energy continues as its tangent parabola (C¹).
+pub const CRUSH_STRETCH: f64 = 0.5;
+
 /// Eigen-decomposition of a symmetric 2×2 [[a, b], [b, c]]: (λ₁ ≥ λ₂, unit eigenvector of λ₁).
 pub fn symmetric_eigen(a: f64, b: f64, c: f64) -> (f64, f64, Vector2<f64>) {
     let mean = 0.5 * (a + c);
@@ -270,9 +277,18 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
             let length = segment.norm();
             let stretch = (length / rest_segment_m).max(1e-9);
             let (along, across) = (stretch - 1.0, 1.0 / stretch - 1.0);
-            let (sa, sb) = (law(rest, along), law(rest, across));
+            // Below the crush floor the energy continues as its tangent parabola at the floor:
+            // forces stay finite and grow linearly instead of as 1/λ³.
+            let evaluated = stretch.max(CRUSH_STRETCH);
+            let (sa, sb) = (law(rest, evaluated - 1.0), law(rest, 1.0 / evaluated - 1.0));
             // dW/dλ per unit rest volume: w′(εx) − w′(εy)/λ².
-            let dw = sa - sb / (stretch * stretch);
+            let mut dw = sa - sb / (evaluated * evaluated);
+            if stretch < CRUSH_STRETCH {
+                let curvature = tangent(rest, evaluated - 1.0)
+                    + tangent(rest, 1.0 / evaluated - 1.0) / evaluated.powi(4)
+                    + 2.0 * sb / evaluated.powi(3);
+                dw += curvature * (stretch - evaluated);
+            }
             let unit = if length > 0.0 {
                 segment / length
             } else {
@@ -292,7 +308,8 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
                 strain_across: across,
                 stretch_across: 1.0 / stretch,
                 stress_pa: [sa, sb],
-                stiffness_pa: tangent(rest, along).max(tangent(rest, across) / (stretch * stretch)),
+                stiffness_pa: tangent(rest, along)
+                    .max(tangent(rest, 1.0 / evaluated - 1.0) / (evaluated * evaluated)),
                 past_knee: along.abs().max(across.abs()) > rest.transition_strain,
                 collapsed: false,
             }

@@ -24,7 +24,10 @@ pub use kernel::{
     bulge_height_m, respond, symmetric_eigen, StrainMode, TriangleResponse, TriangleRest,
 };
 pub use material::{Material, MaterialOverride, MaterialTable};
-pub use model::{MassModel, ModelOptions, Scratch, SkinModel, SkinState, StepSummary, StrainModel};
+pub use model::{
+    MassModel, ModelOptions, Scratch, SkinModel, SkinState, StepLimit, StepLimitCause, StepSummary,
+    StrainModel,
+};
 
 use crate::record::{CanonicalEncode, CanonicalWriter};
 use nalgebra::Vector3;
@@ -53,8 +56,9 @@ pub enum Integrator {
     /// Semi-implicit Euler at the stability limit (recomputed every step from the stiffest
     /// element; see [`model`]).
     Explicit,
-    /// Backward Euler with Newton–CG ([`implicit`]) at a fixed step (lumped masses).
-    Implicit { step_s: f64 },
+    /// Backward Euler with Newton–CG ([`implicit`]) at a fixed step (lumped masses); Newton
+    /// and CG stop at `tolerance` relative to the step's first residual.
+    Implicit { step_s: f64, tolerance: f64 },
 }
 
 impl SimulationSettings {
@@ -75,8 +79,8 @@ impl SimulationSettings {
             Integrator::Explicit => {
                 w.str("explicit");
             }
-            Integrator::Implicit { step_s } => {
-                w.str("implicit").f64(step_s);
+            Integrator::Implicit { step_s, tolerance } => {
+                w.str("implicit").f64(step_s).f64(tolerance);
             }
         }
     }
@@ -127,11 +131,10 @@ pub enum SkinError {
         displacement_m: f64,
         limit_m: f64,
     },
-    #[error("expression `{expression}`: the explicit step limit is {step_s:e} s (stiffest modulus {modulus_pa:e} Pa), which needs {needed} steps, over the limit of {limit}; use a coarser mesh, softer skin or fewer seconds")]
+    #[error("expression `{expression}`: the explicit step limit is {step_limit}, which needs {needed} steps, over the limit of {limit}; raise min_step_us (selective mass scaling) for that element, use a coarser mesh, the implicit integrator, or fewer seconds")]
     TooManySteps {
         expression: String,
-        step_s: f64,
-        modulus_pa: f64,
+        step_limit: model::StepLimit,
         needed: u64,
         limit: u64,
     },
@@ -285,7 +288,7 @@ impl<'a> Simulation<'a> {
             let modulus = self.summary.stiffest_modulus_pa;
             let limit = match self.settings.integrator {
                 Integrator::Explicit => model.stable_step_s(modulus),
-                Integrator::Implicit { step_s } => step_s,
+                Integrator::Implicit { step_s, .. } => step_s,
             };
             let remaining = target_s - self.time_s;
             let substeps = (remaining / limit).ceil().max(1.0);
@@ -293,8 +296,7 @@ impl<'a> Simulation<'a> {
             if needed > self.settings.max_steps as f64 {
                 return Err(SkinError::TooManySteps {
                     expression: self.expression.name.clone(),
-                    step_s: limit,
-                    modulus_pa: modulus,
+                    step_limit: model.step_limit(modulus),
                     needed: needed as u64,
                     limit: self.settings.max_steps,
                 });
@@ -305,17 +307,20 @@ impl<'a> Simulation<'a> {
                 *c = peak * envelope;
             }
             let past_knee = self.summary.past_knee;
-            self.summary = match self.work.as_mut() {
-                None => model.step(&mut self.state, &mut self.scratch, &self.contractions, dt),
-                Some(work) => implicit::implicit_step(
+            self.summary = match (self.settings.integrator, self.work.as_mut()) {
+                (Integrator::Implicit { tolerance, .. }, Some(work)) => implicit::implicit_step(
                     model,
                     &mut self.state,
                     &mut self.scratch,
                     work,
                     &self.contractions,
                     dt,
-                    &implicit::ImplicitSettings::default(),
+                    &implicit::ImplicitSettings {
+                        tolerance,
+                        ..implicit::ImplicitSettings::default()
+                    },
                 ),
+                _ => model.step(&mut self.state, &mut self.scratch, &self.contractions, dt),
             };
             for ((integral, &band), &stretch) in self
                 .bulge_integral_m_s

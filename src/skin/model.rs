@@ -100,10 +100,73 @@ pub struct SkinModel {
     /// The stable step with every triangle in its soft phase, and the springs' limit, s.
     soft_step_s: f64,
     spring_step_s: f64,
+    /// The elements that set those limits (`usize::MAX` where none does).
+    soft_limit_slot: usize,
+    stiff_limit_slot: usize,
+    spring_limit_vertex: usize,
     /// Vertices whose mass selective mass scaling raised, and the mass added (fraction of the
     /// physical total).
     pub mass_scaled_vertices: usize,
     pub added_mass_fraction: f64,
+}
+
+/// The explicit step limit and the element that sets it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepLimit {
+    pub step_s: f64,
+    pub cause: StepLimitCause,
+    /// The limiting triangle's smallest rest altitude, m (0 for a spring).
+    pub altitude_m: f64,
+}
+
+/// Which element's stability sets the explicit step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepLimitCause {
+    /// A triangle in its soft phase (E1; its face id).
+    SoftTriangle(Option<TriangleId>),
+    /// The thinnest triangle at the stiffest tangent modulus in effect (a triangle past its
+    /// knee sets that modulus: E2).
+    StiffTriangle {
+        triangle: Option<TriangleId>,
+        modulus_pa: f64,
+    },
+    /// A vertex's connective spring.
+    Spring {
+        vertex: usize,
+    },
+    None,
+}
+
+impl std::fmt::Display for StepLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let triangle = |t: &Option<TriangleId>| t.map_or("-".to_owned(), |t| t.0.to_string());
+        match &self.cause {
+            StepLimitCause::SoftTriangle(t) => write!(
+                f,
+                "{:.3e} s, set by triangle {} in its soft phase (smallest altitude {:.3} mm)",
+                self.step_s,
+                triangle(t),
+                self.altitude_m * 1e3
+            ),
+            StepLimitCause::StiffTriangle {
+                triangle: t,
+                modulus_pa,
+            } => write!(
+                f,
+                "{:.3e} s, set by triangle {} (smallest altitude {:.3} mm) at the stiffest modulus in effect, {:.3} MPa",
+                self.step_s,
+                triangle(t),
+                self.altitude_m * 1e3,
+                modulus_pa * 1e-6
+            ),
+            StepLimitCause::Spring { vertex } => write!(
+                f,
+                "{:.3e} s, set by the connective spring of vertex {vertex}",
+                self.step_s
+            ),
+            StepLimitCause::None => write!(f, "unbounded (nothing moves)"),
+        }
+    }
 }
 
 /// Positions and velocities, m and m/s.
@@ -327,30 +390,51 @@ impl SkinModel {
                     .fold(f64::INFINITY, f64::min)
             })
             .collect();
-        let membrane_step_scale = 0.5
-            * mass_ratio.sqrt()
-            * triangle_rest
+        // Each limit is a minimum over elements; the element that sets it is kept for the record.
+        let argmin = |values: &mut dyn Iterator<Item = f64>| {
+            values
+                .enumerate()
+                .fold((usize::MAX, f64::INFINITY), |best, (i, v)| {
+                    if v < best.1 {
+                        (i, v)
+                    } else {
+                        best
+                    }
+                })
+        };
+        let (stiff_limit_slot, stiff_scale) = argmin(
+            &mut triangle_rest
                 .iter()
                 .zip(&triangle_density)
                 .zip(&density_scale)
-                .map(|((r, rho), s)| r.min_altitude_m * (rho * s).sqrt())
-                .fold(f64::INFINITY, f64::min);
-        let soft_step_s = 0.5
-            * mass_ratio.sqrt()
-            * triangle_rest
+                .map(|((r, rho), s)| r.min_altitude_m * (rho * s).sqrt()),
+        );
+        let membrane_step_scale = 0.5 * mass_ratio.sqrt() * stiff_scale;
+        let (soft_limit_slot, soft_limit) = argmin(
+            &mut triangle_rest
                 .iter()
                 .zip(&triangle_density)
                 .zip(&density_scale)
-                .map(|((r, rho), s)| r.min_altitude_m / (r.e1_pa / (rho * s)).sqrt())
-                .fold(f64::INFINITY, f64::min);
-        let spring_step_s = 0.5
-            * spring_stiffness_n_per_m
+                .map(|((r, rho), s)| r.min_altitude_m / (r.e1_pa / (rho * s)).sqrt()),
+        );
+        let soft_step_s = 0.5 * mass_ratio.sqrt() * soft_limit;
+        let (spring_limit_vertex, spring_limit) = argmin(
+            &mut spring_stiffness_n_per_m
                 .iter()
                 .zip(&external_mass_kg)
-                .filter(|(k, m)| **m > 0.0 && **k > 0.0)
-                .map(|(k, m)| 2.0 / (k / m).sqrt())
-                .fold(f64::INFINITY, f64::min);
+                .map(|(k, m)| {
+                    if *m > 0.0 && *k > 0.0 {
+                        2.0 / (k / m).sqrt()
+                    } else {
+                        f64::INFINITY
+                    }
+                }),
+        );
+        let spring_step_s = 0.5 * spring_limit;
         SkinModel {
+            soft_limit_slot,
+            stiff_limit_slot,
+            spring_limit_vertex,
             mass_scaled_vertices,
             added_mass_fraction,
 
@@ -480,6 +564,58 @@ impl SkinModel {
             f64::INFINITY
         };
         self.soft_step_s.min(stiff).min(self.spring_step_s)
+    }
+
+    /// What sets the explicit step when the stiffest tangent modulus in effect is `modulus_pa`.
+    pub fn step_limit(&self, modulus_pa: f64) -> StepLimit {
+        let stiff = if modulus_pa > 0.0 {
+            self.membrane_step_scale / modulus_pa.sqrt()
+        } else {
+            f64::INFINITY
+        };
+        let triangle = |slot: usize| self.triangle_ids.get(slot).copied();
+        let candidates = [
+            (
+                self.soft_step_s,
+                StepLimitCause::SoftTriangle(triangle(self.soft_limit_slot)),
+            ),
+            (
+                stiff,
+                StepLimitCause::StiffTriangle {
+                    triangle: triangle(self.stiff_limit_slot),
+                    modulus_pa,
+                },
+            ),
+            (
+                self.spring_step_s,
+                StepLimitCause::Spring {
+                    vertex: self.spring_limit_vertex,
+                },
+            ),
+        ];
+        let (step_s, cause) =
+            candidates
+                .into_iter()
+                .fold((f64::INFINITY, StepLimitCause::None), |best, c| {
+                    if c.0 < best.0 {
+                        c
+                    } else {
+                        best
+                    }
+                });
+        let altitude_m = |t: Option<TriangleId>| {
+            t.and_then(|id| self.triangle_ids.iter().position(|&x| x == id))
+                .map_or(0.0, |slot| self.triangle_rest[slot].min_altitude_m)
+        };
+        StepLimit {
+            step_s,
+            altitude_m: match cause {
+                StepLimitCause::SoftTriangle(t)
+                | StepLimitCause::StiffTriangle { triangle: t, .. } => altitude_m(t),
+                _ => 0.0,
+            },
+            cause,
+        }
     }
 
     /// The internal (membrane) force on vertex j from the responses in `scratch`, N.

@@ -1,0 +1,693 @@
+//! `skinage study`: what accuracy costs in time.
+//!
+//! One expression of a scene (its first, or one named) is simulated under a grid of settings and
+//! each result is compared with a **reference**: the scene's finest refinement level (its
+//! `subdivision`), the explicit integrator at the true stability limit (no mass scaling), lumped
+//! masses (ρ·h·A: the diagonal of the consistent discretisation, of which the paper's per-vertex
+//! accelerations are an approximation, and the only masses the implicit integrator has), and
+//! the scene's strain model. The grid varies one thing at a time:
+//!
+//! - **mass scaling** — the explicit step's floor (`min_step_us`), the explicit integrator's
+//!   accuracy lever: the step is the stability limit, and the floor lifts it by adding mass;
+//! - **implicit step** — backward Euler at fixed steps (lumped masses, tolerance 1e-6);
+//! - **implicit tolerance** — the Newton–CG residual at a 2 ms step;
+//! - **refinement** — the scene's settings on coarser levels (Loop subdivision keeps the coarse
+//!   vertices and numbers triangle t's children 4t..4t+4, so every level compares on the coarse
+//!   mesh);
+//! - **strain model** — the rosette everywhere instead of the paper's principal measure;
+//! - **mass model** — the paper's L_j and area accelerations instead of lumped masses.
+//!
+//! The last two are modelling choices, not discretisations: their "error" is how far the
+//! answer moves. The scene's own setting is the **default** and is marked; so are the paper's
+//! choices (explicit, principal strain, the paper's masses).
+//!
+//! **Errors** (each against the reference, on the coarse mesh):
+//! - *position*: the displacement from rest of every coarse vertex at every recorded frame; RMS
+//!   over the vertices the reference moves by more than 1 µm, and the largest, m;
+//! - *bulge*: per coarse triangle the mean over its children of the expressive bulge at its peak
+//!   (§3.3.1); RMS over triangles where either run bulges by more than 1 µm, and the difference of
+//!   the face's largest, m;
+//! - *permanent depth*: the depth the expression leaves over the scene's life (§3.3.2,
+//!   d_p = a·N·Σd·Δt: a at the start age from the trends, N = per day × days from the start to the
+//!   last target age, per day from the repertoire or 1), compared as the bulge is, m. Without an
+//!   `[aging]` section there is no depth.
+//!
+//! Relative errors divide by the reference's RMS of the same quantity.
+//!
+//! **Cost**: wall time of building the model and simulating (the expression stage's work; the
+//! face, anatomy and muscles are built once per level and not counted), the steps taken, and the
+//! most heap bytes live at once while doing it ([`crate::memory`]; absent when the counting
+//! allocator is not installed).
+
+pub mod plot;
+pub mod report;
+
+use crate::mesh::FaceMesh;
+use crate::muscles::MusclesOutput;
+use crate::pipeline::{self, PipelineError};
+use crate::scene::Scene;
+use crate::skin::{
+    self, Expression, ExpressionOutput, Integrator, MassModel, ModelOptions, SimulationSettings,
+    SkinModel, StrainModel,
+};
+use std::time::Instant;
+
+/// What a setting varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    Reference,
+    Default,
+    MassScaling,
+    ImplicitStep,
+    ImplicitTolerance,
+    Refinement,
+    StrainModel,
+    MassModel,
+}
+
+impl Axis {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Axis::Reference => "reference",
+            Axis::Default => "default",
+            Axis::MassScaling => "mass scaling",
+            Axis::ImplicitStep => "implicit step",
+            Axis::ImplicitTolerance => "implicit tolerance",
+            Axis::Refinement => "refinement",
+            Axis::StrainModel => "strain model",
+            Axis::MassModel => "mass model",
+        }
+    }
+}
+
+/// One point of the grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudySetting {
+    pub axis: Axis,
+    /// Loop subdivision level of the face.
+    pub level: u32,
+    pub settings: SimulationSettings,
+    /// The scene's own setting.
+    pub is_default: bool,
+}
+
+impl StudySetting {
+    /// The paper's choices: explicit, principal strain where a muscle guides, its masses.
+    pub fn is_paper(&self) -> bool {
+        self.settings.integrator == Integrator::Explicit
+            && self.settings.strain_model == StrainModel::Paper
+            && self.settings.mass_model == MassModel::Paper
+    }
+
+    /// What this point varies, in a few characters (for the plot).
+    pub fn short_label(&self) -> String {
+        match self.axis {
+            Axis::Reference => "reference".to_owned(),
+            Axis::Default => self.label(),
+            Axis::MassScaling => format!("floor {:.0} µs", self.settings.min_step_s * 1e6),
+            Axis::ImplicitStep | Axis::ImplicitTolerance => match self.settings.integrator {
+                Integrator::Implicit { step_s, .. } if self.axis == Axis::ImplicitStep => {
+                    format!("Δt {} ms", step_s * 1e3)
+                }
+                Integrator::Implicit { tolerance, .. } => format!("tol {tolerance:.0e}"),
+                Integrator::Explicit => self.label(),
+            },
+            Axis::Refinement => format!("level {}", self.level),
+            Axis::StrainModel => match self.settings.strain_model {
+                StrainModel::SmallStrain => "small strain".to_owned(),
+                StrainModel::Paper => "paper strain".to_owned(),
+            },
+            Axis::MassModel => match self.settings.mass_model {
+                MassModel::Paper => "paper masses".to_owned(),
+                MassModel::Lumped => "lumped masses".to_owned(),
+            },
+        }
+    }
+
+    /// A short name: what differs from a plain explicit run.
+    pub fn label(&self) -> String {
+        let mut parts = vec![format!("L{}", self.level)];
+        match self.settings.integrator {
+            Integrator::Explicit if self.settings.min_step_s > 0.0 => {
+                parts.push(format!("floor {:.0} µs", self.settings.min_step_s * 1e6))
+            }
+            Integrator::Explicit => parts.push("explicit CFL".to_owned()),
+            Integrator::Implicit { step_s, tolerance } => {
+                parts.push(format!("implicit {} ms", step_s * 1e3));
+                parts.push(format!("tol {tolerance:.0e}"));
+            }
+        }
+        if self.settings.strain_model == StrainModel::SmallStrain {
+            parts.push("small strain".to_owned());
+        }
+        if self.settings.mass_model == MassModel::Lumped {
+            parts.push("lumped".to_owned());
+        }
+        parts.join(", ")
+    }
+}
+
+/// Mass scaling floors studied, s.
+const FLOORS_S: [f64; 6] = [25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1000e-6];
+/// Implicit steps studied, s.
+const IMPLICIT_STEPS_S: [f64; 4] = [0.5e-3, 1e-3, 2e-3, 5e-3];
+/// Implicit tolerances studied at [`TOLERANCE_STEP_S`].
+const TOLERANCES: [f64; 2] = [1e-2, 1e-4];
+const TOLERANCE_STEP_S: f64 = 2e-3;
+const DEFAULT_TOLERANCE: f64 = 1e-6;
+
+/// The grid around `scene_settings` with the finest level `finest_level`: reference first,
+/// then the default, then each axis; no setting twice.
+pub fn study_grid(scene_settings: &SimulationSettings, finest_level: u32) -> Vec<StudySetting> {
+    let at = |axis, level, settings| StudySetting {
+        axis,
+        level,
+        settings,
+        is_default: false,
+    };
+    let reference = SimulationSettings {
+        integrator: Integrator::Explicit,
+        min_step_s: 0.0,
+        mass_model: MassModel::Lumped,
+        ..*scene_settings
+    };
+    let mut grid = vec![at(Axis::Reference, finest_level, reference)];
+    grid.push(at(Axis::Default, finest_level, *scene_settings));
+    for floor in FLOORS_S {
+        grid.push(at(
+            Axis::MassScaling,
+            finest_level,
+            SimulationSettings {
+                min_step_s: floor,
+                ..reference
+            },
+        ));
+    }
+    let implicit = |step_s, tolerance| SimulationSettings {
+        integrator: Integrator::Implicit { step_s, tolerance },
+        mass_model: MassModel::Lumped,
+        min_step_s: 0.0,
+        ..*scene_settings
+    };
+    for step in IMPLICIT_STEPS_S {
+        grid.push(at(
+            Axis::ImplicitStep,
+            finest_level,
+            implicit(step, DEFAULT_TOLERANCE),
+        ));
+    }
+    for tolerance in TOLERANCES {
+        grid.push(at(
+            Axis::ImplicitTolerance,
+            finest_level,
+            implicit(TOLERANCE_STEP_S, tolerance),
+        ));
+    }
+    for level in 0..finest_level {
+        grid.push(at(Axis::Refinement, level, *scene_settings));
+    }
+    grid.push(at(
+        Axis::StrainModel,
+        finest_level,
+        SimulationSettings {
+            strain_model: match scene_settings.strain_model {
+                StrainModel::Paper => StrainModel::SmallStrain,
+                StrainModel::SmallStrain => StrainModel::Paper,
+            },
+            ..*scene_settings
+        },
+    ));
+    grid.push(at(
+        Axis::MassModel,
+        finest_level,
+        SimulationSettings {
+            mass_model: MassModel::Paper,
+            ..reference
+        },
+    ));
+    let mut unique: Vec<StudySetting> = Vec::with_capacity(grid.len());
+    for setting in grid {
+        match unique
+            .iter_mut()
+            .find(|u| u.level == setting.level && u.settings == setting.settings)
+        {
+            // The scene's setting may coincide with a grid point: keep the point, mark it.
+            Some(existing) => existing.is_default |= setting.axis == Axis::Default,
+            None => unique.push(StudySetting {
+                is_default: setting.axis == Axis::Default,
+                ..setting
+            }),
+        }
+    }
+    unique
+}
+
+/// A setting's errors against the reference (m, and relative to the reference's RMS).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StudyErrors {
+    pub position_rms_m: f64,
+    pub position_relative: f64,
+    pub position_max_m: f64,
+    pub bulge_rms_m: f64,
+    pub bulge_relative: f64,
+    pub peak_bulge_error_m: f64,
+    /// `None` without an `[aging]` section.
+    pub depth_rms_m: Option<f64>,
+    pub depth_relative: Option<f64>,
+    pub peak_depth_error_m: Option<f64>,
+}
+
+/// What a setting measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyRow {
+    pub setting: StudySetting,
+    /// The diagnosis when the simulation stopped instead of finishing.
+    pub failure: Option<String>,
+    pub wall_s: f64,
+    pub steps: u64,
+    /// Most heap bytes live at once while building and simulating (`None`: not counted).
+    pub peak_heap_bytes: Option<usize>,
+    pub triangles: usize,
+    pub peak_bulge_m: f64,
+    pub peak_depth_m: Option<f64>,
+    pub errors: Option<StudyErrors>,
+}
+
+/// A whole study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    pub scene_name: String,
+    pub expression: String,
+    pub finest_level: u32,
+    pub threads: usize,
+    /// a·N of the depth metric, 1/s · count (None without aging).
+    pub depth_factor: Option<DepthFactor>,
+    pub rows: Vec<StudyRow>,
+}
+
+/// d_p = a·N·Σd·Δt for the studied expression.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthFactor {
+    pub plasticity_per_s: f64,
+    pub repetitions: f64,
+    pub per_day: f64,
+    pub years: f64,
+    pub start_age_years: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error(
+        "{path}: the study needs an [expressions] section (it studies one of its expressions)"
+    )]
+    NoExpressions { path: std::path::PathBuf },
+    #[error("{path}: no expression `{name}` in the scene's [expressions] run list (it has: {available})")]
+    UnknownExpression {
+        path: std::path::PathBuf,
+        name: String,
+        available: String,
+    },
+    #[error("{path}: the study needs the face's landmarks and an anatomy atlas (the muscles drive the expression)")]
+    NoAnatomy { path: std::path::PathBuf },
+    #[error("the reference setting ({label}) did not finish: {diagnosis}")]
+    ReferenceFailed { label: String, diagnosis: String },
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+}
+
+/// A face ready to simulate at one level.
+struct PreparedLevel {
+    mesh: FaceMesh,
+    vertex_regions: Vec<crate::anatomy::Region>,
+    muscles: MusclesOutput,
+}
+
+fn prepare_level(scene: &Scene, level: u32) -> Result<PreparedLevel, StudyError> {
+    let mut until_muscles = scene.clone();
+    until_muscles.face.subdivision_levels = level;
+    until_muscles.expressions = None;
+    until_muscles.aging = None;
+    until_muscles.render = None;
+    let products = pipeline::run_products(&until_muscles)?;
+    match (products.anatomy, products.muscles) {
+        (Some(anatomy), Some(muscles)) => Ok(PreparedLevel {
+            mesh: products.face,
+            vertex_regions: anatomy.vertex_regions,
+            muscles,
+        }),
+        _ => Err(StudyError::NoAnatomy {
+            path: scene.source_path.clone(),
+        }),
+    }
+}
+
+/// One simulation and its cost.
+struct Measured {
+    output: Result<ExpressionOutput, skin::SkinError>,
+    wall_s: f64,
+    peak_heap_bytes: Option<usize>,
+}
+
+fn simulate(
+    scene: &Scene,
+    prepared: &PreparedLevel,
+    expression: &Expression,
+    settings: &SimulationSettings,
+) -> Measured {
+    crate::memory::reset_peak();
+    let started = Instant::now();
+    let peaks = expression.peak_contractions(&prepared.muscles.muscles);
+    let active = skin::active_vertices(
+        &prepared.mesh.vertex_positions_m,
+        &prepared.muscles.ties,
+        &peaks,
+        settings.active_margin_m,
+    );
+    let model = SkinModel::new(
+        &prepared.mesh,
+        &prepared.vertex_regions,
+        &prepared.muscles,
+        &scene.materials,
+        ModelOptions {
+            strain_model: settings.strain_model,
+            mass_model: settings.mass_model,
+            min_step_s: settings.min_step_s,
+        },
+        Some(&active),
+    );
+    let output = skin::simulate_expression(
+        &model,
+        expression,
+        &peaks,
+        prepared.mesh.triangle_count(),
+        settings,
+    );
+    Measured {
+        output,
+        wall_s: started.elapsed().as_secs_f64(),
+        peak_heap_bytes: crate::memory::peak_since_reset(),
+    }
+}
+
+/// The fields a setting is compared on, on the coarse mesh.
+struct CoarseFields {
+    /// Per frame, per coarse vertex: displacement from rest, m.
+    displacements_m: Vec<Vec<nalgebra::Vector3<f64>>>,
+    /// Per coarse triangle: mean over children of the peak bulge, m.
+    bulge_m: Vec<f64>,
+    /// Per coarse triangle: mean over children of the plastic load, m·s.
+    load_m_s: Vec<f64>,
+}
+
+fn coarse_fields(
+    output: &ExpressionOutput,
+    rest: &FaceMesh,
+    level: u32,
+    coarse_vertices: usize,
+    coarse_triangles: usize,
+) -> CoarseFields {
+    let children = 4usize.pow(level);
+    let coarse_mean = |fine: &[f64]| -> Vec<f64> {
+        (0..coarse_triangles)
+            .map(|t| fine[t * children..(t + 1) * children].iter().sum::<f64>() / children as f64)
+            .collect()
+    };
+    CoarseFields {
+        displacements_m: output
+            .frames
+            .iter()
+            .map(|f| {
+                (0..coarse_vertices)
+                    .map(|j| f.positions_m[j] - rest.vertex_positions_m[j].coords)
+                    .collect()
+            })
+            .collect(),
+        bulge_m: coarse_mean(&output.peak_bulge_m()),
+        load_m_s: coarse_mean(&output.bulge_integral_m_s),
+    }
+}
+
+/// Values above this count as "moved" or "bulging", m.
+const SIGNIFICANT_M: f64 = 1e-6;
+
+fn rms(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}
+
+fn field_errors(field: &[f64], reference: &[f64], significant: f64) -> (f64, f64, f64) {
+    let pairs = || {
+        field
+            .iter()
+            .zip(reference)
+            .filter(move |(a, b)| a.abs() > significant || b.abs() > significant)
+    };
+    let error = rms(pairs().map(|(a, b)| a - b));
+    let scale = rms(pairs().map(|(_, b)| *b));
+    let peak = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    (
+        error,
+        if scale > 0.0 { error / scale } else { 0.0 },
+        (peak(field) - peak(reference)).abs(),
+    )
+}
+
+fn compare(
+    fields: &CoarseFields,
+    reference: &CoarseFields,
+    depth: Option<&DepthFactor>,
+) -> StudyErrors {
+    let moved: Vec<usize> = (0..reference.displacements_m.first().map_or(0, Vec::len))
+        .filter(|&j| {
+            reference
+                .displacements_m
+                .iter()
+                .any(|f| f[j].norm() > SIGNIFICANT_M)
+        })
+        .collect();
+    let frame_pairs = || {
+        fields
+            .displacements_m
+            .iter()
+            .zip(&reference.displacements_m)
+    };
+    let position_rms_m =
+        rms(frame_pairs().flat_map(|(a, b)| moved.iter().map(|&j| (a[j] - b[j]).norm())));
+    let reference_rms = rms(frame_pairs().flat_map(|(_, b)| moved.iter().map(|&j| b[j].norm())));
+    let position_max_m = frame_pairs()
+        .flat_map(|(a, b)| moved.iter().map(move |&j| (a[j] - b[j]).norm()))
+        .fold(0.0, f64::max);
+    let (bulge_rms_m, bulge_relative, peak_bulge_error_m) =
+        field_errors(&fields.bulge_m, &reference.bulge_m, SIGNIFICANT_M);
+    let depth_errors = depth.map(|d| {
+        let factor = d.plasticity_per_s * d.repetitions;
+        let to_depth = |load: &[f64]| load.iter().map(|l| l * factor).collect::<Vec<f64>>();
+        field_errors(
+            &to_depth(&fields.load_m_s),
+            &to_depth(&reference.load_m_s),
+            SIGNIFICANT_M,
+        )
+    });
+    StudyErrors {
+        position_rms_m,
+        position_relative: if reference_rms > 0.0 {
+            position_rms_m / reference_rms
+        } else {
+            0.0
+        },
+        position_max_m,
+        bulge_rms_m,
+        bulge_relative,
+        peak_bulge_error_m,
+        depth_rms_m: depth_errors.map(|e| e.0),
+        depth_relative: depth_errors.map(|e| e.1),
+        peak_depth_error_m: depth_errors.map(|e| e.2),
+    }
+}
+
+fn depth_factor(scene: &Scene, expression: &str) -> Option<DepthFactor> {
+    let aging = scene.aging.as_ref()?;
+    let schedule = &aging.schedule;
+    let last = schedule
+        .target_ages_years
+        .iter()
+        .copied()
+        .fold(schedule.start_age_years, f64::max);
+    let per_day = schedule
+        .repertoire
+        .iter()
+        .find(|e| e.expression.name == expression)
+        .map_or(1.0, |e| e.per_day);
+    let years = last - schedule.start_age_years;
+    Some(DepthFactor {
+        plasticity_per_s: aging.trends.at(schedule.start_age_years).plasticity_per_s,
+        repetitions: per_day * crate::aging::DAYS_PER_YEAR * years,
+        per_day,
+        years,
+        start_age_years: schedule.start_age_years,
+    })
+}
+
+/// Runs the study of `expression` (default: the scene's first) on `scene`; `progress` hears of
+/// each row as it is measured.
+pub fn run_study(
+    scene: &Scene,
+    expression: Option<&str>,
+    mut progress: impl FnMut(&StudyRow),
+) -> Result<Study, StudyError> {
+    let plan = scene
+        .expressions
+        .as_ref()
+        .ok_or_else(|| StudyError::NoExpressions {
+            path: scene.source_path.clone(),
+        })?;
+    let chosen = match expression {
+        None => plan.expressions.first(),
+        Some(name) => plan.expressions.iter().find(|e| e.name == name),
+    }
+    .ok_or_else(|| StudyError::UnknownExpression {
+        path: scene.source_path.clone(),
+        name: expression.unwrap_or_default().to_owned(),
+        available: plan
+            .expressions
+            .iter()
+            .map(|e| e.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+    })?;
+    let finest_level = scene.face.subdivision_levels;
+    let depth = depth_factor(scene, &chosen.name);
+    let levels: Vec<PreparedLevel> = (0..=finest_level)
+        .map(|level| prepare_level(scene, level))
+        .collect::<Result<_, _>>()?;
+    let coarse = &levels[0].mesh;
+    let (coarse_vertices, coarse_triangles) = (coarse.vertex_count(), coarse.triangle_count());
+    let mut reference_fields: Option<CoarseFields> = None;
+    let mut rows = Vec::new();
+    for setting in study_grid(&plan.settings, finest_level) {
+        let prepared = &levels[setting.level as usize];
+        let measured = simulate(scene, prepared, chosen, &setting.settings);
+        let mut row = StudyRow {
+            setting: setting.clone(),
+            failure: None,
+            wall_s: measured.wall_s,
+            steps: 0,
+            peak_heap_bytes: measured.peak_heap_bytes,
+            triangles: prepared.mesh.triangle_count(),
+            peak_bulge_m: 0.0,
+            peak_depth_m: None,
+            errors: None,
+        };
+        match measured.output {
+            Err(diagnosis) => {
+                if setting.axis == Axis::Reference {
+                    return Err(StudyError::ReferenceFailed {
+                        label: setting.label(),
+                        diagnosis: diagnosis.to_string(),
+                    });
+                }
+                row.failure = Some(diagnosis.to_string());
+            }
+            Ok(output) => {
+                let fields = coarse_fields(
+                    &output,
+                    &prepared.mesh,
+                    setting.level,
+                    coarse_vertices,
+                    coarse_triangles,
+                );
+                row.steps = output.steps;
+                row.peak_bulge_m = fields.bulge_m.iter().copied().fold(0.0, f64::max);
+                row.peak_depth_m = depth.map(|d| {
+                    fields.load_m_s.iter().copied().fold(0.0, f64::max)
+                        * d.plasticity_per_s
+                        * d.repetitions
+                });
+                let errors = match (&reference_fields, setting.axis) {
+                    (_, Axis::Reference) => {
+                        reference_fields = Some(fields);
+                        StudyErrors {
+                            depth_rms_m: depth.map(|_| 0.0),
+                            depth_relative: depth.map(|_| 0.0),
+                            peak_depth_error_m: depth.map(|_| 0.0),
+                            ..StudyErrors::default()
+                        }
+                    }
+                    (Some(reference), _) => compare(&fields, reference, depth.as_ref()),
+                    // The grid starts with the reference, and a failed reference ends the study.
+                    (None, _) => {
+                        return Err(StudyError::ReferenceFailed {
+                            label: setting.label(),
+                            diagnosis: "the reference was not simulated first".to_owned(),
+                        })
+                    }
+                };
+                row.errors = Some(errors);
+            }
+        }
+        progress(&row);
+        rows.push(row);
+    }
+    Ok(Study {
+        scene_name: scene.name.clone(),
+        expression: chosen.name.clone(),
+        finest_level,
+        threads: rayon::current_num_threads(),
+        depth_factor: depth,
+        rows,
+    })
+}
+
+/// Indices of the rows on the Pareto front of (time, error): finished, and no other finished row
+/// is at least as fast and at least as accurate, and strictly one of the two.
+pub fn pareto_front(points: &[(f64, f64)]) -> Vec<usize> {
+    (0..points.len())
+        .filter(|&i| {
+            let (t, e) = points[i];
+            t.is_finite()
+                && e.is_finite()
+                && !points
+                    .iter()
+                    .enumerate()
+                    .any(|(k, &(tk, ek))| k != i && tk <= t && ek <= e && (tk < t || ek < e))
+        })
+        .collect()
+}
+
+/// Pixels of `pareto.png`.
+pub const PLOT_SIZE: (u32, u32) = (1800, 640);
+
+/// Writes `study.csv`, `study.md` and `pareto.png` into `folder` (created if missing), each
+/// atomically; returns their paths.
+pub fn write_study(
+    study: &Study,
+    folder: &std::path::Path,
+) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    use anyhow::Context;
+    std::fs::create_dir_all(folder)
+        .with_context(|| format!("cannot create the folder {}", folder.display()))?;
+    let pixels = plot::pareto_pixels(study, PLOT_SIZE.0, PLOT_SIZE.1)
+        .map_err(|e| anyhow::anyhow!("cannot draw the Pareto plot: {e}"))?;
+    let mut png = Vec::new();
+    image::RgbImage::from_raw(PLOT_SIZE.0, PLOT_SIZE.1, pixels)
+        .context("the plot's pixel buffer has the wrong size")?
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .context("cannot encode the Pareto plot")?;
+    let files = [
+        ("study.csv", report::study_csv(study).into_bytes()),
+        ("study.md", report::study_markdown(study).into_bytes()),
+        ("pareto.png", png),
+    ];
+    let mut written = Vec::new();
+    for (name, bytes) in files {
+        let path = folder.join(name);
+        crate::record::write_file_atomically(&path, &bytes)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}

@@ -1,0 +1,250 @@
+//! The study's tables: `study.csv` (every number, SI units in the column names) and
+//! `study.md` (the same, readable, with what was compared and how).
+
+use super::{pareto_front, Study, StudyRow};
+use crate::csv::quoted;
+use crate::skin::{Integrator, MassModel, StrainModel};
+
+/// Which error a Pareto front is drawn for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    Position,
+    Bulge,
+    Depth,
+}
+
+impl ErrorKind {
+    pub const ALL: [ErrorKind; 3] = [ErrorKind::Position, ErrorKind::Bulge, ErrorKind::Depth];
+
+    pub fn title(self) -> &'static str {
+        match self {
+            ErrorKind::Position => "vertex position",
+            ErrorKind::Bulge => "expressive bulge",
+            ErrorKind::Depth => "permanent depth",
+        }
+    }
+
+    /// The row's RMS error of this kind, m (None: failed, or no depth).
+    pub fn rms_m(self, row: &StudyRow) -> Option<f64> {
+        let e = row.errors.as_ref()?;
+        match self {
+            ErrorKind::Position => Some(e.position_rms_m),
+            ErrorKind::Bulge => Some(e.bulge_rms_m),
+            ErrorKind::Depth => e.depth_rms_m,
+        }
+    }
+}
+
+/// Rows on the front of (wall time, RMS error of `kind`), excluding the reference (its error is
+/// zero by definition).
+pub fn front_rows(study: &Study, kind: ErrorKind) -> Vec<usize> {
+    let points: Vec<(f64, f64)> = study
+        .rows
+        .iter()
+        .map(|r| match kind.rms_m(r) {
+            Some(e) if r.setting.axis != super::Axis::Reference => (r.wall_s, e),
+            _ => (f64::NAN, f64::NAN),
+        })
+        .collect();
+    pareto_front(&points)
+}
+
+fn integrator_columns(row: &StudyRow) -> (String, String, String) {
+    match row.setting.settings.integrator {
+        Integrator::Explicit => (
+            "explicit".to_owned(),
+            format!("{}", row.setting.settings.min_step_s),
+            String::new(),
+        ),
+        Integrator::Implicit { step_s, tolerance } => (
+            "implicit".to_owned(),
+            format!("{step_s}"),
+            format!("{tolerance:e}"),
+        ),
+    }
+}
+
+fn model_names(row: &StudyRow) -> (&'static str, &'static str) {
+    (
+        match row.setting.settings.strain_model {
+            StrainModel::Paper => "paper",
+            StrainModel::SmallStrain => "small",
+        },
+        match row.setting.settings.mass_model {
+            MassModel::Paper => "paper",
+            MassModel::Lumped => "lumped",
+        },
+    )
+}
+
+fn number(value: Option<f64>) -> String {
+    value.map_or(String::new(), |v| format!("{v:e}"))
+}
+
+/// `study.csv`: one row per setting.
+pub fn study_csv(study: &Study) -> String {
+    let fronts: Vec<Vec<usize>> = ErrorKind::ALL
+        .iter()
+        .map(|&k| front_rows(study, k))
+        .collect();
+    let mut out = String::from(
+        "setting,axis,level,triangles,integrator,step_or_floor_s,tolerance,strain_model,mass_model,\
+         paper,default,status,wall_s,steps,peak_heap_bytes,\
+         position_rms_m,position_relative,position_max_m,\
+         bulge_rms_m,bulge_relative,peak_bulge_m,peak_bulge_error_m,\
+         depth_rms_m,depth_relative,peak_depth_m,peak_depth_error_m,\
+         front_position,front_bulge,front_depth\n",
+    );
+    for (i, row) in study.rows.iter().enumerate() {
+        let (integrator, step, tolerance) = integrator_columns(row);
+        let (strain, mass) = model_names(row);
+        let e = row.errors.as_ref();
+        let fields = [
+            quoted(&row.setting.label()),
+            row.setting.axis.as_str().to_owned(),
+            row.setting.level.to_string(),
+            row.triangles.to_string(),
+            integrator,
+            step,
+            tolerance,
+            strain.to_owned(),
+            mass.to_owned(),
+            row.setting.is_paper().to_string(),
+            row.setting.is_default.to_string(),
+            quoted(row.failure.as_deref().unwrap_or("ok")),
+            format!("{:.6}", row.wall_s),
+            row.steps.to_string(),
+            row.peak_heap_bytes.map_or(String::new(), |b| b.to_string()),
+            number(e.map(|e| e.position_rms_m)),
+            number(e.map(|e| e.position_relative)),
+            number(e.map(|e| e.position_max_m)),
+            number(e.map(|e| e.bulge_rms_m)),
+            number(e.map(|e| e.bulge_relative)),
+            number(e.map(|_| row.peak_bulge_m)),
+            number(e.map(|e| e.peak_bulge_error_m)),
+            number(e.and_then(|e| e.depth_rms_m)),
+            number(e.and_then(|e| e.depth_relative)),
+            number(row.peak_depth_m.filter(|_| e.is_some())),
+            number(e.and_then(|e| e.peak_depth_error_m)),
+            fronts[0].contains(&i).to_string(),
+            fronts[1].contains(&i).to_string(),
+            fronts[2].contains(&i).to_string(),
+        ];
+        out += &fields.join(",");
+        out.push('\n');
+    }
+    out
+}
+
+fn micrometres(value_m: Option<f64>) -> String {
+    value_m.map_or("–".to_owned(), |v| format!("{:.1}", v * 1e6))
+}
+
+fn percent(value: Option<f64>) -> String {
+    value.map_or("–".to_owned(), |v| format!("{:.2}", v * 100.0))
+}
+
+/// `study.md`: the table, the reference and the method.
+pub fn study_markdown(study: &Study) -> String {
+    let reference = &study.rows[0];
+    let fronts: Vec<Vec<usize>> = ErrorKind::ALL
+        .iter()
+        .map(|&k| front_rows(study, k))
+        .collect();
+    let mut out = format!(
+        "# Accuracy study: `{}` on scene `{}`\n\n\
+         Reference: **{}** ({} triangles, {} steps, {:.2} s). Each row changes one setting; \
+         errors are against the reference on the level-0 mesh. {} worker thread(s).\n\n",
+        study.expression,
+        study.scene_name,
+        reference.setting.label(),
+        reference.triangles,
+        reference.steps,
+        reference.wall_s,
+        study.threads,
+    );
+    out += "Marks: **D** the scene's default setting, **P** the paper's choices (explicit, \
+            principal strain, its masses), **F** on the Pareto front of time against position \
+            error (p), bulge error (b) or depth error (d).\n\n";
+    out += "| setting | axis | triangles | time s | steps | peak heap MiB | position RMS µm | position % | bulge RMS µm | bulge % | peak bulge µm | depth RMS µm | depth % | peak depth µm | marks |\n";
+    out += "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+    for (i, row) in study.rows.iter().enumerate() {
+        let mut marks = String::new();
+        if row.setting.is_default {
+            marks += "D ";
+        }
+        if row.setting.is_paper() {
+            marks += "P ";
+        }
+        let front: String = ["p", "b", "d"]
+            .iter()
+            .zip(&fronts)
+            .filter(|(_, f)| f.contains(&i))
+            .map(|(k, _)| *k)
+            .collect();
+        if !front.is_empty() {
+            marks += &format!("F({front})");
+        }
+        let heap = row
+            .peak_heap_bytes
+            .map_or("–".to_owned(), |b| format!("{:.1}", b as f64 / 1048576.0));
+        match (&row.errors, &row.failure) {
+            (Some(e), _) => {
+                out += &format!(
+                    "| {} | {} | {} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                    row.setting.label(),
+                    row.setting.axis.as_str(),
+                    row.triangles,
+                    row.wall_s,
+                    row.steps,
+                    heap,
+                    micrometres(Some(e.position_rms_m)),
+                    percent(Some(e.position_relative)),
+                    micrometres(Some(e.bulge_rms_m)),
+                    percent(Some(e.bulge_relative)),
+                    micrometres(Some(row.peak_bulge_m)),
+                    micrometres(e.depth_rms_m),
+                    percent(e.depth_relative),
+                    micrometres(row.peak_depth_m),
+                    marks.trim(),
+                );
+            }
+            (None, failure) => {
+                out += &format!(
+                    "| {} | {} | {} | {:.3} | – | {} | stopped: {} |||||||| {} |\n",
+                    row.setting.label(),
+                    row.setting.axis.as_str(),
+                    row.triangles,
+                    row.wall_s,
+                    heap,
+                    failure.as_deref().unwrap_or("no result").replace('|', "/"),
+                    marks.trim(),
+                );
+            }
+        }
+    }
+    out += "\n## How the errors are measured\n\n";
+    out += "- **position**: displacement from rest of every level-0 vertex at every recorded \
+            frame, minus the reference's; RMS over the vertices the reference moves by more than \
+            1 µm; % of the reference's RMS displacement.\n";
+    out += "- **bulge**: per level-0 triangle, the mean over its children of the expressive bulge \
+            at its peak (§3.3.1); RMS of the difference over triangles where either run bulges \
+            more than 1 µm; % of the reference's RMS there.\n";
+    match &study.depth_factor {
+        Some(d) => {
+            out += &format!(
+                "- **permanent depth**: d_p = a·N·Σd·Δt (§3.3.2) with a = {:.3e} /s (the trends \
+                 at age {}) and N = {} a day × {} years = {:.0} performances; compared as the \
+                 bulge is.\n",
+                d.plasticity_per_s, d.start_age_years, d.per_day, d.years, d.repetitions
+            );
+        }
+        None => out += "- **permanent depth**: not measured (the scene has no `[aging]`).\n",
+    }
+    out += "- **time**: wall-clock seconds to build the skin model and simulate the expression \
+            (the face, anatomy and muscles are built once per level and not counted); **peak \
+            heap**: the most bytes live at once meanwhile, counted by the binary's allocator.\n";
+    out += "- The strain-model and mass-model rows change the model, not its discretisation: \
+            their error is how far the answer moves.\n";
+    out
+}

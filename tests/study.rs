@@ -1,0 +1,226 @@
+//! `skinage study`: the grid, the errors against the reference, the files it writes.
+
+mod common;
+
+use common::{pipelines, quick_scene, skinage, stderr};
+use skinage::skin::{Integrator, MassModel};
+use skinage::study::{pareto_front, run_study, study_grid, Axis};
+
+/// The quick smile on the canonical face refined once, aged as the aging scene ages it.
+fn quick_study_scene(folder: &std::path::Path) -> skinage::scene::Scene {
+    let path = quick_scene(folder, "canonical.toml", &["quick_smile"], "");
+    let aging = std::fs::read_to_string(pipelines().join("aging.toml")).unwrap();
+    let aging_section = &aging[aging.find("[aging]").unwrap()..aging.find("[render]").unwrap()];
+    let absolute = |key: &str, text: &str| {
+        text.replace(
+            &format!("{key} = \""),
+            &format!("{key} = \"{}/", pipelines().display()),
+        )
+    };
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("subdivision = 0", "subdivision = 1")
+        + "\n"
+        + &absolute("trends", &absolute("library", aging_section));
+    std::fs::write(&path, &text).unwrap();
+    skinage::scene::Scene::load(&path).unwrap()
+}
+
+/// One CSV line's fields (quoted fields may hold commas).
+fn csv_fields(line: &str) -> Vec<String> {
+    let mut fields = vec![String::new()];
+    let mut quoted = false;
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => fields.push(String::new()),
+            _ => fields.last_mut().unwrap().push(c),
+        }
+    }
+    fields
+}
+
+#[test]
+fn the_grid_starts_with_the_reference_and_varies_one_thing_at_a_time() {
+    let scene = skinage::scene::Scene::load(&pipelines().join("canonical.toml")).unwrap();
+    let settings = scene.expressions.unwrap().settings;
+    let grid = study_grid(&settings, 2);
+    let reference = &grid[0];
+    assert_eq!(reference.axis, Axis::Reference);
+    assert_eq!(reference.level, 2);
+    assert_eq!(reference.settings.integrator, Integrator::Explicit);
+    assert_eq!(reference.settings.min_step_s, 0.0);
+    assert_eq!(reference.settings.mass_model, MassModel::Lumped);
+    assert_eq!(grid.iter().filter(|s| s.is_default).count(), 1);
+    for (i, a) in grid.iter().enumerate() {
+        for b in &grid[i + 1..] {
+            assert!(
+                a.level != b.level || a.settings != b.settings,
+                "{} twice",
+                a.label()
+            );
+        }
+    }
+    let levels: Vec<u32> = grid
+        .iter()
+        .filter(|s| s.axis == Axis::Refinement)
+        .map(|s| s.level)
+        .collect();
+    assert_eq!(levels, vec![0, 1]);
+    for s in grid.iter().filter(|s| s.axis != Axis::Refinement) {
+        assert_eq!(s.level, 2, "{}", s.label());
+    }
+    assert!(grid
+        .iter()
+        .filter(|s| matches!(s.settings.integrator, Integrator::Implicit { .. }))
+        .all(|s| s.settings.mass_model == MassModel::Lumped));
+    assert!(grid.iter().any(|s| s.is_paper()));
+}
+
+#[test]
+fn the_pareto_front_keeps_exactly_the_undominated_points() {
+    // (time, error): 0 and 2 and 4 are undominated; 1 is beaten by 0, 3 by 2, 5 has no error.
+    let points = [
+        (1.0, 10.0),
+        (2.0, 10.0),
+        (3.0, 1.0),
+        (4.0, 1.0),
+        (10.0, 0.1),
+        (0.5, f64::NAN),
+    ];
+    assert_eq!(pareto_front(&points), vec![0, 2, 4]);
+}
+
+#[test]
+fn a_study_measures_errors_that_shrink_as_the_settings_refine() {
+    let folder = tempfile::tempdir().unwrap();
+    let scene = quick_study_scene(folder.path());
+    let mut seen = 0;
+    let study = run_study(&scene, None, |_| seen += 1).unwrap();
+    assert_eq!(seen, study.rows.len());
+    assert_eq!(study.expression, "quick_smile");
+    let row = |axis: Axis, pick: &dyn Fn(&skinage::study::StudySetting) -> bool| {
+        study
+            .rows
+            .iter()
+            .find(|r| r.setting.axis == axis && pick(&r.setting))
+            .unwrap_or_else(|| panic!("no {axis:?} row"))
+    };
+    let errors =
+        |r: &skinage::study::StudyRow| r.errors.unwrap_or_else(|| panic!("{:?}", r.failure));
+    let reference = &study.rows[0];
+    assert_eq!(errors(reference).position_rms_m, 0.0);
+    assert!(reference.steps > 0 && reference.peak_bulge_m > 1e-6);
+
+    // Mass scaling: a higher floor adds more mass and moves the answer further.
+    let floor = |us: f64| {
+        errors(row(Axis::MassScaling, &|s| {
+            (s.settings.min_step_s - us * 1e-6).abs() < 1e-12
+        }))
+    };
+    assert!(floor(1000.0).position_rms_m > floor(100.0).position_rms_m);
+    assert!(floor(1000.0).bulge_rms_m > floor(100.0).bulge_rms_m);
+
+    // Backward Euler damps the membrane's fast oscillations at steps far above their periods
+    // (its error then saturates); a smaller step is still closer, and none is far off.
+    let implicit = |step_ms: f64| {
+        errors(row(
+            Axis::ImplicitStep,
+            &|s| matches!(s.settings.integrator, Integrator::Implicit { step_s, .. } if (step_s - step_ms * 1e-3).abs() < 1e-12),
+        ))
+    };
+    assert!(implicit(0.5).position_relative < 0.25);
+    assert!(
+        implicit(0.5).position_rms_m < implicit(5.0).position_rms_m,
+        "implicit 0.5 ms: {:e} m, 5 ms: {:e} m",
+        implicit(0.5).position_rms_m,
+        implicit(5.0).position_rms_m
+    );
+
+    // The coarse level is compared on its own vertices and triangles, and differs.
+    let coarse = row(Axis::Refinement, &|s| s.level == 0);
+    assert!(coarse.triangles * 4 == reference.triangles);
+    assert!(errors(coarse).position_rms_m > 0.0);
+
+    // The depth follows the load: a·N times the bulge integral, with N from the repertoire.
+    let depth = study.depth_factor.unwrap();
+    assert_eq!(depth.per_day, 1.0, "quick_smile is not in the repertoire");
+    assert!((depth.repetitions - 365.25 * 50.0).abs() < 1e-9);
+    assert!(reference.peak_depth_m.unwrap() > 0.0);
+    for r in &study.rows {
+        if let Some(e) = &r.errors {
+            for v in [e.position_rms_m, e.bulge_rms_m, e.depth_rms_m.unwrap()] {
+                assert!(v.is_finite() && v >= 0.0, "{}: {v}", r.setting.label());
+            }
+        }
+    }
+}
+
+#[test]
+fn the_study_command_writes_its_table_and_plot() {
+    let folder = tempfile::tempdir().unwrap();
+    let scene = quick_study_scene(folder.path());
+    let out = folder.path().join("study");
+    let result = skinage(&[
+        "study",
+        scene.source_path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--expression",
+        "quick_smile",
+    ]);
+    assert!(result.status.success(), "{}", stderr(&result));
+    let csv = std::fs::read_to_string(out.join("study.csv")).unwrap();
+    let grid_size = study_grid(&scene.expressions.as_ref().unwrap().settings, 1).len();
+    assert_eq!(csv.lines().count(), 1 + grid_size);
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(header.contains(&"position_rms_m") && header.contains(&"peak_heap_bytes"));
+    let heap_column = header.iter().position(|h| *h == "peak_heap_bytes").unwrap();
+    // The binary counts its heap: every row has a peak, above the mesh's own size.
+    let reference_heap: usize = csv_fields(csv.lines().nth(1).unwrap())[heap_column]
+        .parse()
+        .unwrap();
+    assert!(reference_heap > 100_000, "{reference_heap} bytes");
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("Reference: **L1, explicit CFL, lumped**"));
+    assert!(md.contains("| setting | axis |"));
+    let plot = image::open(out.join("pareto.png")).unwrap().to_rgb8();
+    assert_eq!(plot.dimensions(), skinage::study::PLOT_SIZE);
+    let colours: std::collections::BTreeSet<[u8; 3]> = plot.pixels().map(|p| p.0).collect();
+    assert!(colours.len() > 50, "the plot is nearly blank");
+}
+
+#[test]
+fn a_study_without_expressions_or_with_an_unknown_one_says_so() {
+    let folder = tempfile::tempdir().unwrap();
+    let no_expressions =
+        common::write_scene(folder.path(), "bare", &common::canonical_obj(), "cm", 0);
+    let out = folder.path().join("study");
+    let result = skinage(&[
+        "study",
+        no_expressions.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(result.status.code(), Some(2));
+    assert!(stderr(&result).contains("bare.toml") && stderr(&result).contains("[expressions]"));
+    let scene = quick_scene(folder.path(), "canonical.toml", &["quick_smile"], "");
+    let result = skinage(&[
+        "study",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--expression",
+        "yawn",
+    ]);
+    assert_eq!(result.status.code(), Some(2));
+    assert!(
+        stderr(&result).contains("yawn") && stderr(&result).contains("quick_smile"),
+        "{}",
+        stderr(&result)
+    );
+    assert!(
+        !out.exists(),
+        "nothing is written for a study that cannot run"
+    );
+}
