@@ -338,3 +338,34 @@ fn a_bad_aging_section_names_the_key() {
         );
     }
 }
+
+#[test]
+fn sixty_years_of_aging_stay_finite_bounded_and_monotone() {
+    let face = canonical_face();
+    let s = schedule(
+        &face,
+        &[("quick_brows", 30.0), ("quick_smile", 40.0)],
+        &[40.0, 60.0, 80.0],
+    );
+    let output = life(&face, &s, &face.trends);
+    // Six decades: every band's skin (thinner, softer, slower with age) was simulated.
+    assert_eq!(output.bands.len(), 6);
+    assert_eq!(output.bands.last().unwrap().band.to_years, 80.0);
+    for age in &output.ages {
+        for &d in &age.depth_m {
+            // Tens to hundreds of µm is what is measured (MODEL.md); a millimetre is a fold.
+            assert!(
+                d.is_finite() && (0.0..1e-3).contains(&d),
+                "{d} m at {}",
+                age.age_years
+            );
+        }
+    }
+    for pair in output.ages.windows(2) {
+        for (older, younger) in pair[1].depth_m.iter().zip(&pair[0].depth_m) {
+            assert!(older >= younger);
+        }
+    }
+    let deepest = |i: usize| output.ages[i].depth_m.iter().copied().fold(0.0, f64::max);
+    assert!(deepest(3) > deepest(2) && deepest(2) > deepest(1) && deepest(1) > 0.0);
+}

@@ -457,38 +457,50 @@ fn quick_smile_model(
     (scene, products, model, peaks)
 }
 
+/// Runs explicit steps at the stability limit with the smile's muscles at `c` of their peak for
+/// `duration_s`, checking the motion every millisecond (the simulation's own guard).
+fn advance_checked(
+    model: &skinage::skin::SkinModel,
+    peaks: &[f64],
+    state: &mut skinage::skin::SkinState,
+    scratch: &mut skinage::skin::Scratch,
+    summary: &mut skinage::skin::StepSummary,
+    c: f64,
+    duration_s: f64,
+) -> Result<(), skinage::skin::SkinError> {
+    let contractions: Vec<f64> = peaks.iter().map(|p| p * c).collect();
+    let (mut t, mut next_check) = (0.0, 1e-3);
+    while t < duration_s {
+        let dt = model.stable_step_s(summary.stiffest_modulus_pa);
+        *summary = model.step(state, scratch, &contractions, dt);
+        t += dt;
+        if t >= next_check {
+            skinage::skin::check_motion(model, state, "quick_smile", t)?;
+            next_check += 1e-3;
+        }
+    }
+    skinage::skin::check_motion(model, state, "quick_smile", t)
+}
+
 #[test]
-fn a_triangle_inverted_mid_run_stays_finite_and_bounded() {
-    use skinage::skin::RUNAWAY_DISPLACEMENT_M;
+fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
     let dir = tempfile::tempdir().unwrap();
     let (_, _, model, peaks) = quick_smile_model(dir.path(), 0, 0.0);
     let mut state = model.rest_state();
     let mut scratch = model.scratch();
     let mut summary = model.respond_into(&state.positions_m, &mut scratch);
-    // Explicit steps at the stability limit with the smile's muscles at `c` of their peak.
-    let advance = |state: &mut skinage::skin::SkinState,
-                   scratch: &mut skinage::skin::Scratch,
-                   summary: &mut skinage::skin::StepSummary,
-                   c: f64,
-                   duration_s: f64| {
-        let contractions: Vec<f64> = peaks.iter().map(|p| p * c).collect();
-        let mut t = 0.0;
-        while t < duration_s {
-            let dt = model.stable_step_s(summary.stiffest_modulus_pa);
-            *summary = model.step(state, scratch, &contractions, dt);
-            t += dt;
-            assert!(
-                state
-                    .positions_m
-                    .iter()
-                    .all(|p| p.iter().all(|x| x.is_finite())),
-                "non-finite position at t = {t}"
-            );
-        }
-    };
-    advance(&mut state, &mut scratch, &mut summary, 1.0, 0.02);
-    // Mirror one corner of the triangle with the most-moved vertex across its opposite edge:
-    // the triangle is now inside out, mid-run, moving.
+    advance_checked(
+        &model,
+        &peaks,
+        &mut state,
+        &mut scratch,
+        &mut summary,
+        1.0,
+        0.02,
+    )
+    .unwrap();
+    // Mirror one corner of the triangle at the most-moved vertex across its opposite edge: the
+    // triangle is now inside out, mid-run, moving, and its neighbours are crushed and stretched.
     let moved = (0..model.vertex_count())
         .max_by(|&a, &b| {
             let d = |j: usize| (state.positions_m[j] - model.rest_positions_m[j]).norm();
@@ -515,26 +527,50 @@ fn a_triangle_inverted_mid_run_stays_finite_and_bounded() {
         "the triangle is inverted"
     );
     summary = model.respond_into(&state.positions_m, &mut scratch);
-    assert!(summary.stiffest_modulus_pa.is_finite());
-    let energy_after_inversion = model.kinetic_energy_j(&state);
-    advance(&mut state, &mut scratch, &mut summary, 1.0, 0.03);
-    advance(&mut state, &mut scratch, &mut summary, 0.0, 0.3);
-    let farthest = state
-        .positions_m
-        .iter()
-        .zip(&model.rest_positions_m)
-        .map(|(x, r)| (x - r).norm())
-        .fold(0.0, f64::max);
-    // A membrane cannot tell a triangle from its mirror image, so the fold may stay; nothing
-    // runs away and every number stays finite. (It does not settle: the neighbours the mirrored
-    // corner crushes keep the fold ringing, kinetic energy ~35 times what it was just after the
-    // inversion, 0.3 s after the release. A step limit that follows the crushed neighbours'
-    // stiffness, λ²·E_t + S, makes the principal measure's 1/λ³ forces visible and the step
-    // collapses instead: open work, reported.)
-    assert!(farthest < 0.2 * RUNAWAY_DISPLACEMENT_M, "{farthest} m");
-    let energy_at_end = model.kinetic_energy_j(&state);
-    assert!(energy_at_end.is_finite() && energy_after_inversion.is_finite());
-    assert!(summary.stiffest_modulus_pa.is_finite());
+    let held = advance_checked(
+        &model,
+        &peaks,
+        &mut state,
+        &mut scratch,
+        &mut summary,
+        1.0,
+        0.03,
+    );
+    let outcome = held.and_then(|()| {
+        advance_checked(
+            &model,
+            &peaks,
+            &mut state,
+            &mut scratch,
+            &mut summary,
+            0.0,
+            0.3,
+        )
+    });
+    // The fold stores about 2 J of strain energy (a smile's is of the order of a millijoule).
+    // Left to run at the rest-based step limit, its release rang on instead of dying down (the
+    // energy fell to 0.025 J in 0.1 s, then climbed again; at a tenth of the step it decayed to
+    // 1e-5 J in 0.3 s). The speed guard stops it at the first check, 1 ms after the inversion
+    // (vertex 76 at 63 m/s), naming the triangles around it; a run that settles instead must
+    // end at rest.
+    match &outcome {
+        Err(
+            error @ skinage::skin::SkinError::TooFast {
+                vertex, triangles, ..
+            },
+        ) => {
+            assert!(!triangles.is_empty());
+            assert!(state
+                .positions_m
+                .iter()
+                .all(|p| p.iter().all(|x| x.is_finite())));
+            let message = error.to_string();
+            assert!(message.contains(&format!("vertex {vertex} ")), "{message}");
+            assert!(message.contains(&format!("{triangles:?}")), "{message}");
+        }
+        Err(other) => panic!("stopped without naming the fast vertex: {other}"),
+        Ok(()) => assert!(model.kinetic_energy_j(&state) < 1e-6),
+    }
 }
 
 #[test]

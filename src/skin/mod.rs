@@ -131,6 +131,16 @@ pub enum SkinError {
         displacement_m: f64,
         limit_m: f64,
     },
+    #[error("expression `{expression}`: vertex {vertex} moves at {speed_m_s:.1} m/s at t = {time_s:.4} s, beyond any expression (limit {limit_m_s} m/s): the skin around triangles {triangles:?} has folded over or the step is unstable there; stopped (try the implicit integrator)")]
+    TooFast {
+        expression: String,
+        time_s: f64,
+        vertex: usize,
+        speed_m_s: f64,
+        limit_m_s: f64,
+        /// Face ids of the simulated triangles at the vertex.
+        triangles: Vec<u32>,
+    },
     #[error("expression `{expression}`: the explicit step limit is {step_limit}, which needs {needed} steps, over the limit of {limit}; raise min_step_us (selective mass scaling) for that element, use a coarser mesh, the implicit integrator, or fewer seconds")]
     TooManySteps {
         expression: String,
@@ -142,6 +152,72 @@ pub enum SkinError {
 
 /// No expression moves skin this far from rest, m: a run that does has run away.
 pub const RUNAWAY_DISPLACEMENT_M: f64 = 0.05;
+
+/// No expression moves skin this fast, m/s: facial skin moves at tenths of a metre per second
+/// in the quickest expressions, so a vertex at this speed is a numerical instability.
+pub const RUNAWAY_SPEED_M_S: f64 = 10.0;
+
+/// Stops a simulation whose state is not finite, has run away from rest or moves impossibly
+/// fast, naming the vertex (and for speed the triangles around it); `expression` and `time_s`
+/// go into the diagnosis.
+pub fn check_motion(
+    model: &SkinModel,
+    state: &SkinState,
+    expression: &str,
+    time_s: f64,
+) -> Result<(), SkinError> {
+    if let Some(vertex) = state
+        .positions_m
+        .iter()
+        .zip(&state.velocities_m_s)
+        .position(|(p, v)| !(p.iter().all(|x| x.is_finite()) && v.iter().all(|x| x.is_finite())))
+    {
+        return Err(SkinError::Diverged {
+            expression: expression.to_owned(),
+            time_s,
+            vertex,
+        });
+    }
+    if let Some((vertex, displacement_m)) = runaway_vertex(
+        &state.positions_m,
+        &model.rest_positions_m,
+        RUNAWAY_DISPLACEMENT_M,
+    ) {
+        return Err(SkinError::RanAway {
+            expression: expression.to_owned(),
+            time_s,
+            vertex,
+            displacement_m,
+            limit_m: RUNAWAY_DISPLACEMENT_M,
+        });
+    }
+    let (vertex, speed_m_s) = state
+        .velocities_m_s
+        .iter()
+        .map(|v| v.norm())
+        .enumerate()
+        .fold(
+            (0, 0.0f64),
+            |best, (j, s)| if s > best.1 { (j, s) } else { best },
+        );
+    if speed_m_s > RUNAWAY_SPEED_M_S {
+        return Err(SkinError::TooFast {
+            expression: expression.to_owned(),
+            time_s,
+            vertex,
+            speed_m_s,
+            limit_m_s: RUNAWAY_SPEED_M_S,
+            triangles: model
+                .triangle_vertices
+                .iter()
+                .zip(&model.triangle_ids)
+                .filter(|(t, _)| t.contains(&(vertex as u32)))
+                .map(|(_, id)| id.0)
+                .collect(),
+        });
+    }
+    Ok(())
+}
 
 /// The vertex farthest from rest and its distance, when that is beyond `limit_m`.
 pub fn runaway_vertex(
@@ -344,31 +420,7 @@ impl<'a> Simulation<'a> {
             output.smallest_step_s = output.smallest_step_s.min(dt);
             output.largest_step_s = output.largest_step_s.max(dt);
         }
-        if let Some(vertex) = self
-            .state
-            .positions_m
-            .iter()
-            .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
-        {
-            return Err(SkinError::Diverged {
-                expression: self.expression.name.clone(),
-                time_s: self.time_s,
-                vertex,
-            });
-        }
-        if let Some((vertex, displacement_m)) = runaway_vertex(
-            &self.state.positions_m,
-            &model.rest_positions_m,
-            RUNAWAY_DISPLACEMENT_M,
-        ) {
-            return Err(SkinError::RanAway {
-                expression: self.expression.name.clone(),
-                time_s: self.time_s,
-                vertex,
-                displacement_m,
-                limit_m: RUNAWAY_DISPLACEMENT_M,
-            });
-        }
+        check_motion(model, &self.state, &self.expression.name, self.time_s)?;
         Ok(())
     }
 }
