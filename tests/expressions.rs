@@ -273,17 +273,8 @@ fn the_implicit_step_at_a_hundred_times_the_explicit_limit_stays_bounded() {
     );
     let implicit = skinage::pipeline::run_products(&Scene::load(&path).unwrap()).unwrap();
     let peak = |p: &skinage::pipeline::RunProducts| {
-        let rest = &p.face.vertex_positions_m;
-        p.expressions[0]
-            .frames
-            .iter()
-            .flat_map(|f| {
-                f.positions_m
-                    .iter()
-                    .zip(rest)
-                    .map(|(x, r)| (x - r.coords).norm())
-            })
-            .fold(0.0, f64::max)
+        let rest: Vec<_> = p.face.vertex_positions_m.iter().map(|r| r.coords).collect();
+        p.expressions[0].peak_displacement_m(&rest)
     };
     let (a, b) = (peak(&explicit), peak(&implicit));
     assert!(b.is_finite() && b > 0.0);
@@ -596,16 +587,7 @@ fn real_skin_at_the_finest_refinement_level_stays_finite_and_bounded() {
     )
     .unwrap();
     assert_finite_and_bounded(&run);
-    let peak_displacement = run
-        .frames
-        .iter()
-        .flat_map(|f| {
-            f.positions_m
-                .iter()
-                .zip(&model.rest_positions_m)
-                .map(|(x, r)| (x - r).norm())
-        })
-        .fold(0.0, f64::max);
+    let peak_displacement = run.peak_displacement_m(&model.rest_positions_m);
     assert!(
         (1e-4..0.02).contains(&peak_displacement),
         "{peak_displacement} m"

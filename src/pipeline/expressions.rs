@@ -84,16 +84,7 @@ pub(super) fn run_expression_stage(
     )?;
     let peak_bulge = output.peak_bulge_m();
     let max_bulge = peak_bulge.iter().copied().fold(0.0, f64::max);
-    let max_displacement = output
-        .frames
-        .iter()
-        .flat_map(|f| {
-            f.positions_m
-                .iter()
-                .zip(&model.rest_positions_m)
-                .map(|(p, r)| (p - r).norm())
-        })
-        .fold(0.0, f64::max);
+    let max_displacement = output.peak_displacement_m(&model.rest_positions_m);
     let counts = BTreeMap::from([
         ("frames".to_owned(), output.frames.len() as u64),
         ("steps".to_owned(), output.steps),

@@ -446,6 +446,19 @@ fn record_frame(model: &SkinModel, state: &SkinState, time_s: f64, triangle_coun
 }
 
 impl ExpressionOutput {
+    /// The farthest any vertex gets from `rest_m` over the frames, m.
+    pub fn peak_displacement_m(&self, rest_m: &[Vector3<f64>]) -> f64 {
+        self.frames
+            .iter()
+            .flat_map(|f| {
+                f.positions_m
+                    .iter()
+                    .zip(rest_m)
+                    .map(|(p, r)| (p - r).norm())
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Per triangle, the largest bulge over the frames, m.
     pub fn peak_bulge_m(&self) -> Vec<f64> {
         let n = self.frames.first().map_or(0, |f| f.bulge_m.len());

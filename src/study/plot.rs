@@ -134,8 +134,15 @@ where
             .label(axis.as_str())
             .legend(move |(x, y)| Circle::new((x + 8, y), 5, colour.filled()));
     }
-    for p in &points {
+    for (rank, p) in points.iter().enumerate() {
         let row = &study.rows[p.0];
+        // Neighbouring points of one axis (the implicit ones crowd together) get their labels
+        // at staggered heights.
+        let same_axis_before = points[..rank]
+            .iter()
+            .filter(|q| study.rows[q.0].setting.axis == row.setting.axis)
+            .count();
+        let dy = [-6, 8, -20][same_axis_before % 3];
         if row.setting.is_default {
             chart.draw_series(std::iter::once(Circle::new(
                 (p.1, p.2),
@@ -158,7 +165,7 @@ where
             EmptyElement::at((p.1, p.2))
                 + Text::new(
                     label,
-                    (9, -6),
+                    (9, dy),
                     ("sans-serif", 12).into_font().color(&RGBColor(60, 60, 60)),
                 ),
         ))?;

@@ -140,6 +140,10 @@ fn micrometres(value_m: Option<f64>) -> String {
     value_m.map_or("–".to_owned(), |v| format!("{:.1}", v * 1e6))
 }
 
+fn micrometres_fine(value_m: Option<f64>) -> String {
+    value_m.map_or("–".to_owned(), |v| format!("{:.3}", v * 1e6))
+}
+
 fn percent(value: Option<f64>) -> String {
     value.map_or("–".to_owned(), |v| format!("{:.2}", v * 100.0))
 }
@@ -203,9 +207,9 @@ pub fn study_markdown(study: &Study) -> String {
                     micrometres(Some(e.bulge_rms_m)),
                     percent(Some(e.bulge_relative)),
                     micrometres(Some(row.peak_bulge_m)),
-                    micrometres(e.depth_rms_m),
+                    micrometres_fine(e.depth_rms_m),
                     percent(e.depth_relative),
-                    micrometres(row.peak_depth_m),
+                    micrometres_fine(row.peak_depth_m),
                     marks.trim(),
                 );
             }
@@ -223,6 +227,7 @@ pub fn study_markdown(study: &Study) -> String {
             }
         }
     }
+    out += &default_position(study, &fronts);
     out += "\n## How the errors are measured\n\n";
     out += "- **position**: displacement from rest of every level-0 vertex at every recorded \
             frame, minus the reference's; RMS over the vertices the reference moves by more than \
@@ -247,4 +252,49 @@ pub fn study_markdown(study: &Study) -> String {
     out += "- The strain-model and mass-model rows change the model, not its discretisation: \
             their error is how far the answer moves.\n";
     out
+}
+
+/// Where the scene's default sits against the fronts: on each, or what beats it.
+fn default_position(study: &Study, fronts: &[Vec<usize>]) -> String {
+    let Some(d) = study.rows.iter().position(|r| r.setting.is_default) else {
+        return String::new();
+    };
+    let default = &study.rows[d];
+    let mut out = format!("\nThe default, **{}**:", default.setting.label());
+    for (kind, front) in ErrorKind::ALL.iter().zip(fronts) {
+        let Some(error) = kind.rms_m(default) else {
+            continue;
+        };
+        if front.contains(&d) {
+            out += &format!(" on the {} front;", kind.title());
+            continue;
+        }
+        // The fastest row at least as accurate, and the most accurate row at least as fast.
+        let better: Vec<&StudyRow> = study
+            .rows
+            .iter()
+            .filter(|r| r.setting.axis != super::Axis::Reference)
+            .filter(|r| kind.rms_m(r).is_some_and(|e| e <= error) && r.wall_s <= default.wall_s)
+            .collect();
+        match better.iter().min_by(|a, b| {
+            kind.rms_m(a)
+                .unwrap_or(0.0)
+                .total_cmp(&kind.rms_m(b).unwrap_or(0.0))
+        }) {
+            Some(r) => {
+                out += &format!(
+                    " off the {} front ({:.2} µm in {:.2} s), beaten by {} ({:.2} µm in {:.2} s);",
+                    kind.title(),
+                    error * 1e6,
+                    default.wall_s,
+                    r.setting.label(),
+                    kind.rms_m(r).unwrap_or(0.0) * 1e6,
+                    r.wall_s
+                )
+            }
+            None => out += &format!(" off the {} front;", kind.title()),
+        }
+    }
+    out.pop();
+    out + ".\n"
 }
