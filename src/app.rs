@@ -351,12 +351,6 @@ fn run_command(scene: &Scene, out: Option<PathBuf>, threads: Option<usize>) -> R
     pictures.extend(write_render_pictures(&products, &out)?);
     for stage in &log.stages {
         print_stage_line(&stage.record);
-        for warning in &stage.record.warnings {
-            println!("    warning: {warning}");
-        }
-        for note in &stage.record.notes {
-            println!("    note: {note}");
-        }
     }
     println!("wrote {}", out.display());
     for picture in pictures {
@@ -532,6 +526,7 @@ fn overlay_command(scene_path: &Path, scene: &Scene, out: Option<PathBuf>) -> Re
     Ok(Outcome::Success)
 }
 
+/// The stage's line, then its warnings and notes, one per line.
 fn print_stage_line(record: &StageRecord) {
     let counts: Vec<String> = record
         .counts
@@ -547,6 +542,12 @@ fn print_stage_line(record: &StageRecord) {
         record.wall_s,
         counts.join(" ")
     );
+    for warning in &record.warnings {
+        println!("    warning: {warning}");
+    }
+    for note in &record.notes {
+        println!("    note: {note}");
+    }
 }
 
 fn inspect_json(run: &RecordedRun) -> serde_json::Value {

@@ -687,3 +687,39 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn the_run_record_states_the_step_used_and_what_set_it() {
+    let dir = tempfile::tempdir().unwrap();
+    for (extra, integrator) in [
+        ("", "explicit"),
+        (
+            "mass_model = \"lumped\"\nintegrator = \"implicit\"\nimplicit_step_ms = 1",
+            "implicit",
+        ),
+    ] {
+        let path = quick_scene(dir.path(), "canonical.toml", &["quick_brows"], extra);
+        let products = skinage::pipeline::run_products(&Scene::load(&path).unwrap()).unwrap();
+        let record = &products
+            .log
+            .stages
+            .iter()
+            .find(|s| s.record.name() == "expressions.quick_brows")
+            .unwrap()
+            .record;
+        let note = &record.notes[0];
+        let steps = products.expressions[0].steps;
+        assert!(
+            note.starts_with(&format!("{integrator}: {steps} steps")),
+            "{note}"
+        );
+        // The element that sets the explicit limit, by its face id and size.
+        assert!(
+            note.contains("set by triangle ") && note.contains("smallest altitude"),
+            "{note}"
+        );
+        if integrator == "implicit" {
+            assert!(note.contains("fixed by the scene at 1.000e-3 s"), "{note}");
+        }
+    }
+}
