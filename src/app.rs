@@ -301,21 +301,30 @@ fn study_command(
 ) -> Result<Outcome> {
     let pool = thread_pool(threads)?;
     let study = pool.install(|| {
-        crate::study::run_study(scene, expression, |row| {
-            let outcome = match (&row.errors, &row.failure) {
-                (Some(e), _) => format!(
-                    "position RMS {:.2} µm, bulge RMS {:.2} µm",
-                    e.position_rms_m * 1e6,
-                    e.bulge_rms_m * 1e6
-                ),
-                (None, failure) => format!("stopped: {}", failure.as_deref().unwrap_or("?")),
-            };
-            eprintln!(
-                "{:<44} {:>9.3} s {:>9} steps  {outcome}",
-                row.setting.label(),
-                row.wall_s,
-                row.steps
-            );
+        crate::study::run_study(scene, expression, |event| match event {
+            crate::study::StudyEvent::Planned {
+                settings,
+                reference,
+                reference_steps_at_least,
+            } => eprintln!(
+                "{settings} settings; the reference ({reference}) takes at least {reference_steps_at_least:.0} steps"
+            ),
+            crate::study::StudyEvent::Measured(row) => {
+                let outcome = match (&row.errors, &row.failure) {
+                    (Some(e), _) => format!(
+                        "position RMS {:.2} µm, bulge RMS {:.2} µm",
+                        e.position_rms_m * 1e6,
+                        e.bulge_rms_m * 1e6
+                    ),
+                    (None, failure) => format!("stopped: {}", failure.as_deref().unwrap_or("?")),
+                };
+                eprintln!(
+                    "{:<44} {:>9.3} s {:>9} steps  {outcome}",
+                    row.setting.label(),
+                    row.wall_s,
+                    row.steps
+                );
+            }
         })
     })?;
     for path in crate::study::write_study(&study, out)? {

@@ -95,9 +95,18 @@ fn the_pareto_front_keeps_exactly_the_undominated_points() {
 fn a_study_measures_errors_that_shrink_as_the_settings_refine() {
     let folder = tempfile::tempdir().unwrap();
     let scene = quick_study_scene(folder.path());
-    let mut seen = 0;
-    let study = run_study(&scene, None, |_| seen += 1).unwrap();
-    assert_eq!(seen, study.rows.len());
+    let (mut measured, mut planned_steps) = (0, 0.0);
+    let study = run_study(&scene, None, |event| match event {
+        skinage::study::StudyEvent::Planned {
+            reference_steps_at_least,
+            ..
+        } => planned_steps = reference_steps_at_least,
+        skinage::study::StudyEvent::Measured(_) => measured += 1,
+    })
+    .unwrap();
+    assert_eq!(measured, study.rows.len());
+    // The plan's estimate is the rest-state limit: the run takes at least that many steps.
+    assert!(planned_steps > 100.0 && study.rows[0].steps as f64 >= 0.99 * planned_steps);
     assert_eq!(study.expression, "quick_smile");
     let row = |axis: Axis, pick: &dyn Fn(&skinage::study::StudySetting) -> bool| {
         study

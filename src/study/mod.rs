@@ -348,14 +348,13 @@ struct Measured {
     peak_heap_bytes: Option<usize>,
 }
 
-fn simulate(
+/// The skin model of `settings` on a prepared level, and the expression's peak contractions.
+fn build_model(
     scene: &Scene,
     prepared: &PreparedLevel,
     expression: &Expression,
     settings: &SimulationSettings,
-) -> Measured {
-    crate::memory::reset_peak();
-    let started = Instant::now();
+) -> (SkinModel, Vec<f64>) {
     let peaks = expression.peak_contractions(&prepared.muscles.muscles);
     let active = skin::active_vertices(
         &prepared.mesh.vertex_positions_m,
@@ -375,6 +374,18 @@ fn simulate(
         },
         Some(&active),
     );
+    (model, peaks)
+}
+
+fn simulate(
+    scene: &Scene,
+    prepared: &PreparedLevel,
+    expression: &Expression,
+    settings: &SimulationSettings,
+) -> Measured {
+    crate::memory::reset_peak();
+    let started = Instant::now();
+    let (model, peaks) = build_model(scene, prepared, expression, settings);
     let output = skin::simulate_expression(
         &model,
         expression,
@@ -387,6 +398,32 @@ fn simulate(
         wall_s: started.elapsed().as_secs_f64(),
         peak_heap_bytes: crate::memory::peak_since_reset(),
     }
+}
+
+/// Explicit steps `settings` needs at the step limit at rest (a lower bound: stiff phases shrink
+/// the step).
+fn steps_at_rest_limit(
+    scene: &Scene,
+    prepared: &PreparedLevel,
+    expression: &Expression,
+    settings: &SimulationSettings,
+) -> f64 {
+    let (model, _) = build_model(scene, prepared, expression, settings);
+    let mut scratch = model.scratch();
+    let at_rest = model.respond_into(&model.rest_positions_m, &mut scratch);
+    (expression.duration_s() + settings.settle_s) / model.stable_step_s(at_rest.stiffest_modulus_pa)
+}
+
+/// What a study reports while it runs.
+pub enum StudyEvent<'a> {
+    /// Before the first simulation: the grid's size and what the reference costs at least.
+    Planned {
+        settings: usize,
+        reference: String,
+        reference_steps_at_least: f64,
+    },
+    /// A setting has been measured.
+    Measured(&'a StudyRow),
 }
 
 /// The fields a setting is compared on, on the coarse mesh.
@@ -532,12 +569,12 @@ fn depth_factor(scene: &Scene, expression: &str) -> Option<DepthFactor> {
     })
 }
 
-/// Runs the study of `expression` (default: the scene's first) on `scene`; `progress` hears of
-/// each row as it is measured.
+/// Runs the study of `expression` (default: the scene's first) on `scene`; `progress` hears the
+/// plan, then each row as it is measured.
 pub fn run_study(
     scene: &Scene,
     expression: Option<&str>,
-    mut progress: impl FnMut(&StudyRow),
+    mut progress: impl FnMut(StudyEvent<'_>),
 ) -> Result<Study, StudyError> {
     let plan = scene
         .expressions
@@ -568,7 +605,18 @@ pub fn run_study(
     let (coarse_vertices, coarse_triangles) = (coarse.vertex_count(), coarse.triangle_count());
     let mut reference_fields: Option<CoarseFields> = None;
     let mut rows = Vec::new();
-    for setting in study_grid(&plan.settings, finest_level) {
+    let grid = study_grid(&plan.settings, finest_level);
+    progress(StudyEvent::Planned {
+        settings: grid.len(),
+        reference: grid[0].label(),
+        reference_steps_at_least: steps_at_rest_limit(
+            scene,
+            &levels[finest_level as usize],
+            chosen,
+            &grid[0].settings,
+        ),
+    });
+    for setting in grid {
         let prepared = &levels[setting.level as usize];
         let measured = simulate(scene, prepared, chosen, &setting.settings);
         let mut row = StudyRow {
@@ -629,7 +677,7 @@ pub fn run_study(
                 row.errors = Some(errors);
             }
         }
-        progress(&row);
+        progress(StudyEvent::Measured(&row));
         rows.push(row);
     }
     Ok(Study {
