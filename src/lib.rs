@@ -12,7 +12,8 @@
 //! Built so far: `face` ([`mesh`]), `anatomy` ([`anatomy`]), `muscles` ([`muscles`]),
 //! `expressions` ([`skin`], one record per expression) and `plasticity` ([`aging`]). Each stage is a function from typed
 //! inputs to a typed output; the runner ([`pipeline::run`]) calls them in a fixed order and
-//! passes their data explicitly. Pictures come from [`render`], the run file from [`record`].
+//! passes their data explicitly. Pictures come from [`render`], the run file from [`record`];
+//! [`study`] measures what each accuracy setting costs in time (and [`memory`] its heap).
 //!
 //! ## The hash contract
 //! - A stage's **output hash** is the SHA-256 of its output's canonical bytes
