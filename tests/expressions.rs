@@ -448,53 +448,60 @@ fn quick_smile_model(
     (scene, products, model, peaks)
 }
 
-/// Runs explicit steps at the stability limit with the smile's muscles at `c` of their peak for
-/// `duration_s`, checking the motion every millisecond (the simulation's own guard).
-fn advance_checked(
-    model: &skinage::skin::SkinModel,
-    peaks: &[f64],
-    state: &mut skinage::skin::SkinState,
-    scratch: &mut skinage::skin::Scratch,
-    summary: &mut skinage::skin::StepSummary,
-    c: f64,
-    duration_s: f64,
-) -> Result<(), skinage::skin::SkinError> {
-    let contractions: Vec<f64> = peaks.iter().map(|p| p * c).collect();
-    let (mut t, mut next_check) = (0.0, 1e-3);
-    while t < duration_s {
-        let dt = model.stable_step_s(summary.stiffest_modulus_pa);
-        *summary = model.step(state, scratch, &contractions, dt);
-        t += dt;
-        if t >= next_check {
-            skinage::skin::check_motion(model, state, "quick_smile", t)?;
-            next_check += 1e-3;
+/// An explicit run driven step by step, checked as the simulation checks itself.
+struct CheckedRun<'a> {
+    model: &'a skinage::skin::SkinModel,
+    peaks: &'a [f64],
+    state: skinage::skin::SkinState,
+    scratch: skinage::skin::Scratch,
+    summary: skinage::skin::StepSummary,
+}
+
+impl<'a> CheckedRun<'a> {
+    fn at_rest(model: &'a skinage::skin::SkinModel, peaks: &'a [f64]) -> CheckedRun<'a> {
+        let state = model.rest_state();
+        let mut scratch = model.scratch();
+        let summary = model.respond_into(&state.positions_m, &mut scratch);
+        CheckedRun {
+            model,
+            peaks,
+            state,
+            scratch,
+            summary,
         }
     }
-    skinage::skin::check_motion(model, state, "quick_smile", t)
+
+    /// Explicit steps at the stability limit with the smile's muscles at `c` of their peak for
+    /// `duration_s`, the motion checked every millisecond (the simulation's own guard).
+    fn advance(&mut self, c: f64, duration_s: f64) -> Result<(), skinage::skin::SkinError> {
+        let contractions: Vec<f64> = self.peaks.iter().map(|p| p * c).collect();
+        let (mut t, mut next_check) = (0.0, 1e-3);
+        while t < duration_s {
+            let dt = self.model.stable_step_s(self.summary.stiffest_modulus_pa);
+            self.summary = self
+                .model
+                .step(&mut self.state, &mut self.scratch, &contractions, dt);
+            t += dt;
+            if t >= next_check {
+                skinage::skin::check_motion(self.model, &self.state, "quick_smile", t)?;
+                next_check += 1e-3;
+            }
+        }
+        skinage::skin::check_motion(self.model, &self.state, "quick_smile", t)
+    }
 }
 
 #[test]
 fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
     let dir = tempfile::tempdir().unwrap();
     let (_, _, model, peaks) = quick_smile_model(dir.path(), 0, 0.0);
-    let mut state = model.rest_state();
-    let mut scratch = model.scratch();
-    let mut summary = model.respond_into(&state.positions_m, &mut scratch);
-    advance_checked(
-        &model,
-        &peaks,
-        &mut state,
-        &mut scratch,
-        &mut summary,
-        1.0,
-        0.02,
-    )
-    .unwrap();
+    let mut run = CheckedRun::at_rest(&model, &peaks);
+    run.advance(1.0, 0.02).unwrap();
     // Mirror one corner of the triangle at the most-moved vertex across its opposite edge: the
     // triangle is now inside out, mid-run, moving, and its neighbours are crushed and stretched.
     let moved = (0..model.vertex_count())
         .max_by(|&a, &b| {
-            let d = |j: usize| (state.positions_m[j] - model.rest_positions_m[j]).norm();
+            let d = |j: usize| (run.state.positions_m[j] - model.rest_positions_m[j]).norm();
             d(a).total_cmp(&d(b))
         })
         .unwrap() as u32;
@@ -508,36 +515,17 @@ fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
         let p = &s.positions_m;
         (p[b] - p[a]).cross(&(p[c] - p[a]))
     };
-    let before = normal(&state);
-    let (p, q) = (state.positions_m[b], state.positions_m[c]);
+    let before = normal(&run.state);
+    let (p, q) = (run.state.positions_m[b], run.state.positions_m[c]);
     let axis = (q - p).normalize();
-    let offset = state.positions_m[a] - p;
-    state.positions_m[a] = p + axis * (2.0 * offset.dot(&axis)) - offset;
+    let offset = run.state.positions_m[a] - p;
+    run.state.positions_m[a] = p + axis * (2.0 * offset.dot(&axis)) - offset;
     assert!(
-        normal(&state).dot(&before) < 0.0,
+        normal(&run.state).dot(&before) < 0.0,
         "the triangle is inverted"
     );
-    summary = model.respond_into(&state.positions_m, &mut scratch);
-    let held = advance_checked(
-        &model,
-        &peaks,
-        &mut state,
-        &mut scratch,
-        &mut summary,
-        1.0,
-        0.03,
-    );
-    let outcome = held.and_then(|()| {
-        advance_checked(
-            &model,
-            &peaks,
-            &mut state,
-            &mut scratch,
-            &mut summary,
-            0.0,
-            0.3,
-        )
-    });
+    run.summary = model.respond_into(&run.state.positions_m, &mut run.scratch);
+    let outcome = run.advance(1.0, 0.03).and_then(|()| run.advance(0.0, 0.3));
     // The fold stores about 2 J of strain energy (a smile's is of the order of a millijoule).
     // Left to run at the rest-based step limit, its release rang on instead of dying down (the
     // energy fell to 0.025 J in 0.1 s, then climbed again; at a tenth of the step it decayed to
@@ -551,7 +539,8 @@ fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
             },
         ) => {
             assert!(!triangles.is_empty());
-            assert!(state
+            assert!(run
+                .state
                 .positions_m
                 .iter()
                 .all(|p| p.iter().all(|x| x.is_finite())));
@@ -560,7 +549,7 @@ fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
             assert!(message.contains(&format!("{triangles:?}")), "{message}");
         }
         Err(other) => panic!("stopped without naming the fast vertex: {other}"),
-        Ok(()) => assert!(model.kinetic_energy_j(&state) < 1e-6),
+        Ok(()) => assert!(model.kinetic_energy_j(&run.state) < 1e-6),
     }
 }
 
