@@ -154,7 +154,7 @@ fn a_study_measures_errors_that_shrink_as_the_settings_refine() {
     // The depth follows the load: a·N times the bulge integral, with N from the repertoire.
     let depth = study.depth_factor.unwrap();
     assert_eq!(depth.per_day, 1.0, "quick_smile is not in the repertoire");
-    assert!((depth.repetitions - 365.25 * 50.0).abs() < 1e-9);
+    assert!((depth.repetitions() - 365.25 * 50.0).abs() < 1e-9);
     assert!(reference.peak_depth_m.unwrap() > 0.0);
     for r in &study.rows {
         if let Some(e) = &r.errors {

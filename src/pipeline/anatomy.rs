@@ -81,13 +81,11 @@ pub(super) fn run_anatomy_stage(
             }
         })
         .collect();
-    Ok(StageResult {
+    Ok(StageResult::new(
         output,
         counts,
-        warnings: Vec::new(),
-        notes: Vec::new(),
-        views: vec![lines_view("/anatomy/key_points", &sets)],
-    })
+        vec![lines_view("/anatomy/key_points", &sets)],
+    ))
 }
 
 /// Iso-parameter lines of a patch: `lines` of each family, `samples` segments per line.
@@ -228,11 +226,5 @@ pub(super) fn run_muscles_stage(
             }],
         ),
     ];
-    Ok(StageResult {
-        output,
-        counts,
-        warnings,
-        notes: Vec::new(),
-        views,
-    })
+    Ok(StageResult::new(output, counts, views).with_warnings(warnings))
 }

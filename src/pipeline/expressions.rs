@@ -170,13 +170,7 @@ pub(super) fn run_expression_stage(
         }
     }
     let notes = vec![step_note(model, &output, &plan.settings)];
-    Ok(StageResult {
-        output,
-        counts,
-        warnings: Vec::new(),
-        notes,
-        views,
-    })
+    Ok(StageResult::new(output, counts, views).with_notes(notes))
 }
 
 /// The step the run used and what set it.

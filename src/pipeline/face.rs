@@ -96,13 +96,7 @@ pub(super) fn run_face_stage(face: &FaceSpec) -> Result<StageResult<FaceStageOut
         ),
     ]);
     let views = vec![mesh_view(&refined)];
-    Ok(StageResult {
-        output: FaceStageOutput { mesh: refined },
-        counts,
-        warnings,
-        notes: Vec::new(),
-        views,
-    })
+    Ok(StageResult::new(FaceStageOutput { mesh: refined }, counts, views).with_warnings(warnings))
 }
 
 fn mesh_view(mesh: &FaceMesh) -> ViewMessage {

@@ -61,6 +61,27 @@ pub struct StageResult<T> {
     pub views: Vec<ViewMessage>,
 }
 
+impl<T> StageResult<T> {
+    /// A result with no warnings and no notes.
+    pub fn new(output: T, counts: BTreeMap<String, u64>, views: Vec<ViewMessage>) -> Self {
+        StageResult {
+            output,
+            counts,
+            warnings: Vec::new(),
+            notes: Vec::new(),
+            views,
+        }
+    }
+
+    pub fn with_warnings(self, warnings: Vec<String>) -> Self {
+        StageResult { warnings, ..self }
+    }
+
+    pub fn with_notes(self, notes: Vec<String>) -> Self {
+        StageResult { notes, ..self }
+    }
+}
+
 /// Runs `stage_fn` as stage `stage`, appends its log to `log`, and returns its output.
 pub fn record_stage<T: CanonicalEncode, E>(
     log: &mut RunLog,
@@ -379,16 +400,14 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
                     inputs,
                     || {
                         let deepest = age.depth_m.iter().copied().fold(0.0, f64::max);
-                        Ok::<_, crate::skin::SkinError>(StageResult {
-                            output: age.clone(),
-                            counts: BTreeMap::from([(
+                        Ok::<_, crate::skin::SkinError>(StageResult::new(
+                            age.clone(),
+                            BTreeMap::from([(
                                 "max_depth_um".to_owned(),
                                 (deepest * 1e6).round() as u64,
                             )]),
-                            warnings: Vec::new(),
-                            notes: Vec::new(),
-                            views: Vec::new(),
-                        })
+                            Vec::new(),
+                        ))
                     },
                 )?;
             }

@@ -95,11 +95,5 @@ pub(super) fn run_plasticity_stage(
             )
         })
         .collect();
-    Ok(StageResult {
-        output,
-        counts,
-        warnings: Vec::new(),
-        notes: Vec::new(),
-        views,
-    })
+    Ok(StageResult::new(output, counts, views))
 }

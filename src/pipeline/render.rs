@@ -203,13 +203,7 @@ pub(super) fn run_render_stage(
             lines.iter().filter(|l| l.is_some()).count() as u64,
         ),
     ]);
-    Ok(StageResult {
-        output: RenderOutput { images },
-        counts,
-        warnings: Vec::new(),
-        notes: Vec::new(),
-        views,
-    })
+    Ok(StageResult::new(RenderOutput { images }, counts, views))
 }
 
 /// `age70`, `age72.5`.

@@ -243,7 +243,7 @@ pub fn study_grid(scene_settings: &SimulationSettings, finest_level: u32) -> Vec
 }
 
 /// A setting's errors against the reference (m, and relative to the reference's RMS).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StudyErrors {
     pub position_rms_m: f64,
     pub position_relative: f64,
@@ -278,9 +278,8 @@ pub struct StudyRow {
 pub struct Study {
     pub scene_name: String,
     pub expression: String,
-    pub finest_level: u32,
     pub threads: usize,
-    /// a·N of the depth metric, 1/s · count (None without aging).
+    /// The depth metric's a and N (None without aging).
     pub depth_factor: Option<DepthFactor>,
     pub rows: Vec<StudyRow>,
 }
@@ -289,10 +288,21 @@ pub struct Study {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DepthFactor {
     pub plasticity_per_s: f64,
-    pub repetitions: f64,
     pub per_day: f64,
     pub years: f64,
     pub start_age_years: f64,
+}
+
+impl DepthFactor {
+    /// N: the performances over the life.
+    pub fn repetitions(&self) -> f64 {
+        self.per_day * crate::aging::DAYS_PER_YEAR * self.years
+    }
+
+    /// a·N: permanent depth per unit plastic load, 1/s · count.
+    pub fn depth_per_load(&self) -> f64 {
+        self.plasticity_per_s * self.repetitions()
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -427,6 +437,7 @@ pub enum StudyEvent<'a> {
 }
 
 /// The fields a setting is compared on, on the coarse mesh.
+#[derive(Clone)]
 struct CoarseFields {
     /// Per frame, per coarse vertex: displacement from rest, m.
     displacements_m: Vec<Vec<nalgebra::Vector3<f64>>>,
@@ -521,7 +532,7 @@ fn compare(
     let (bulge_rms_m, bulge_relative, peak_bulge_error_m) =
         field_errors(&fields.bulge_m, &reference.bulge_m, SIGNIFICANT_M);
     let depth_errors = depth.map(|d| {
-        let factor = d.plasticity_per_s * d.repetitions;
+        let factor = d.depth_per_load();
         let to_depth = |load: &[f64]| load.iter().map(|l| l * factor).collect::<Vec<f64>>();
         field_errors(
             &to_depth(&fields.load_m_s),
@@ -562,7 +573,6 @@ fn depth_factor(scene: &Scene, expression: &str) -> Option<DepthFactor> {
     let years = last - schedule.start_age_years;
     Some(DepthFactor {
         plasticity_per_s: aging.trends.at(schedule.start_age_years).plasticity_per_s,
-        repetitions: per_day * crate::aging::DAYS_PER_YEAR * years,
         per_day,
         years,
         start_age_years: schedule.start_age_years,
@@ -651,30 +661,20 @@ pub fn run_study(
                 row.steps = output.steps;
                 row.peak_bulge_m = fields.bulge_m.iter().copied().fold(0.0, f64::max);
                 row.peak_depth_m = depth.map(|d| {
-                    fields.load_m_s.iter().copied().fold(0.0, f64::max)
-                        * d.plasticity_per_s
-                        * d.repetitions
+                    fields.load_m_s.iter().copied().fold(0.0, f64::max) * d.depth_per_load()
                 });
-                let errors = match (&reference_fields, setting.axis) {
-                    (_, Axis::Reference) => {
-                        reference_fields = Some(fields);
-                        StudyErrors {
-                            depth_rms_m: depth.map(|_| 0.0),
-                            depth_relative: depth.map(|_| 0.0),
-                            peak_depth_error_m: depth.map(|_| 0.0),
-                            ..StudyErrors::default()
-                        }
-                    }
-                    (Some(reference), _) => compare(&fields, reference, depth.as_ref()),
-                    // The grid starts with the reference, and a failed reference ends the study.
-                    (None, _) => {
-                        return Err(StudyError::ReferenceFailed {
-                            label: setting.label(),
-                            diagnosis: "the reference was not simulated first".to_owned(),
-                        })
-                    }
+                if setting.axis == Axis::Reference {
+                    reference_fields = Some(fields.clone());
+                }
+                // The grid starts with the reference, and a failed reference ends the study.
+                let Some(reference) = &reference_fields else {
+                    return Err(StudyError::ReferenceFailed {
+                        label: setting.label(),
+                        diagnosis: "the reference was not simulated first".to_owned(),
+                    });
                 };
-                row.errors = Some(errors);
+                // Against itself the reference's errors are exactly zero.
+                row.errors = Some(compare(&fields, reference, depth.as_ref()));
             }
         }
         progress(StudyEvent::Measured(&row));
@@ -683,7 +683,6 @@ pub fn run_study(
     Ok(Study {
         scene_name: scene.name.clone(),
         expression: chosen.name.clone(),
-        finest_level,
         threads: rayon::current_num_threads(),
         depth_factor: depth,
         rows,

@@ -192,40 +192,33 @@ pub fn study_markdown(study: &Study) -> String {
         let heap = row
             .peak_heap_bytes
             .map_or("–".to_owned(), |b| format!("{:.1}", b as f64 / 1048576.0));
-        match (&row.errors, &row.failure) {
-            (Some(e), _) => {
-                out += &format!(
-                    "| {} | {} | {} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-                    row.setting.label(),
-                    row.setting.axis.as_str(),
-                    row.triangles,
-                    row.wall_s,
-                    row.steps,
-                    heap,
-                    micrometres(Some(e.position_rms_m)),
-                    percent(Some(e.position_relative)),
-                    micrometres(Some(e.bulge_rms_m)),
-                    percent(Some(e.bulge_relative)),
-                    micrometres(Some(row.peak_bulge_m)),
-                    micrometres_fine(e.depth_rms_m),
-                    percent(e.depth_relative),
-                    micrometres_fine(row.peak_depth_m),
-                    marks.trim(),
-                );
-            }
-            (None, failure) => {
-                out += &format!(
-                    "| {} | {} | {} | {:.3} | – | {} | stopped: {} |||||||| {} |\n",
-                    row.setting.label(),
-                    row.setting.axis.as_str(),
-                    row.triangles,
-                    row.wall_s,
-                    heap,
-                    failure.as_deref().unwrap_or("no result").replace('|', "/"),
-                    marks.trim(),
-                );
-            }
-        }
+        let cells = format!(
+            "| {} | {} | {} | {:.3} |",
+            row.setting.label(),
+            row.setting.axis.as_str(),
+            row.triangles,
+            row.wall_s
+        );
+        out += &match (&row.errors, &row.failure) {
+            (Some(e), _) => format!(
+                "{cells} {} | {heap} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                row.steps,
+                micrometres(Some(e.position_rms_m)),
+                percent(Some(e.position_relative)),
+                micrometres(Some(e.bulge_rms_m)),
+                percent(Some(e.bulge_relative)),
+                micrometres(Some(row.peak_bulge_m)),
+                micrometres_fine(e.depth_rms_m),
+                percent(e.depth_relative),
+                micrometres_fine(row.peak_depth_m),
+                marks.trim(),
+            ),
+            (None, failure) => format!(
+                "{cells} – | {heap} | stopped: {} |||||||| {} |\n",
+                failure.as_deref().unwrap_or("no result").replace('|', "/"),
+                marks.trim(),
+            ),
+        };
     }
     out += &default_position(study, &fronts);
     out += "\n## How the errors are measured\n\n";
@@ -237,11 +230,12 @@ pub fn study_markdown(study: &Study) -> String {
             more than 1 µm; % of the reference's RMS there.\n";
     match &study.depth_factor {
         Some(d) => {
-            out += &format!(
+            out +=
+                &format!(
                 "- **permanent depth**: d_p = a·N·Σd·Δt (§3.3.2) with a = {:.3e} /s (the trends \
                  at age {}) and N = {} a day × {} years = {:.0} performances; compared as the \
                  bulge is.\n",
-                d.plasticity_per_s, d.start_age_years, d.per_day, d.years, d.repetitions
+                d.plasticity_per_s, d.start_age_years, d.per_day, d.years, d.repetitions()
             );
         }
         None => out += "- **permanent depth**: not measured (the scene has no `[aging]`).\n",
