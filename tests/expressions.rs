@@ -526,18 +526,21 @@ fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
     );
     run.summary = model.respond_into(&run.state.positions_m, &mut run.scratch);
     let outcome = run.advance(1.0, 0.03).and_then(|()| run.advance(0.0, 0.3));
-    // The fold stores about 2 J of strain energy (a smile's is of the order of a millijoule).
-    // Left to run at the rest-based step limit, its release rang on instead of dying down (the
-    // energy fell to 0.025 J in 0.1 s, then climbed again; at a tenth of the step it decayed to
-    // 1e-5 J in 0.3 s). The speed guard stops it at the first check, 1 ms after the inversion
-    // (vertex 76 at 63 m/s), naming the triangles around it; a run that settles instead must
-    // end at rest.
+    // Left to run, the fold's release did not die down (see the closing note). The
+    // speed guard stops it at the first check, within a millisecond of the inversion, naming the
+    // vertex and the triangles around it; a run that settles instead must end at rest.
     match &outcome {
         Err(
             error @ skinage::skin::SkinError::TooFast {
-                vertex, triangles, ..
+                vertex,
+                triangles,
+                time_s,
+                speed_m_s,
+                ..
             },
         ) => {
+            assert!(*time_s <= 1.5e-3, "stopped at {time_s} s");
+            assert!(*speed_m_s > skinage::skin::RUNAWAY_SPEED_M_S);
             assert!(!triangles.is_empty());
             assert!(run
                 .state
@@ -557,8 +560,8 @@ fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
 fn real_skin_at_the_finest_refinement_level_stays_finite_and_bounded() {
     let dir = tempfile::tempdir().unwrap();
     let level = skinage::scene::MAX_SUBDIVISION_LEVEL;
-    // The aging stage's mass-scaling floor: without it level 4's 0.6 µm-thin steps would need
-    // about 10⁵ steps for 60 ms, each over 230,000 triangles.
+    // The aging stage's mass-scaling floor keeps this to a few hundred steps; without it the
+    // step limit falls with level 4's thinnest triangles.
     let (scene, products, model, peaks) = quick_smile_model(dir.path(), level, 250e-6);
     assert_eq!(products.face.triangle_count(), 898 * 4usize.pow(level));
     let expression = &scene.expressions.as_ref().unwrap().expressions[0];

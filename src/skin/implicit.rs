@@ -9,9 +9,8 @@
 //! two masses have no single mass matrix. Damping is then applied exactly, v ← v·e^(−Δt/τ).
 //! Unconditionally stable for a convex energy; where compression makes it locally non-convex,
 //! CG stops at the first direction of non-positive curvature, and the line search keeps only a
-//! Newton step that lowers the residual. (Before the line search and the inexact solves, CG was
-//! asked for 1e-6 every Newton iteration — below what the finite-difference products resolve, so
-//! it ran to its cap — and a 5 ms step on the refined face ran away.)
+//! Newton step that lowers the residual. Each CG solve stops at an inexact-Newton share of |g|:
+//! a fixed 1e-6 asks the finite-difference products for more than they resolve.
 
 // Index loops over several parallel per-vertex arrays read more plainly than five-way zips.
 #![allow(clippy::needless_range_loop)]

@@ -116,9 +116,9 @@ fn tangent(m: &TriangleRest, strain: f64) -> f64 {
 
 /// The principal measure's floor on the stretch along the wrinkle segment. Incompressibility at
 /// constant thickness gives the stretch across as 1/λ, so the energy grows as 1/λ and its forces
-/// as 1/λ³ when the segment is crushed: a triangle folded over by its neighbours (tested: one
-/// inverted mid-run) made them unbounded. Below a stretch of ½ — 100 % strain across, far past
-/// any knee and any expression — the energy continues as its tangent parabola (C¹).
+/// as 1/λ³ when the segment is crushed (a triangle folded over by its neighbours), without bound.
+/// Below a stretch of ½ — 100 % strain across, far past any knee and any expression — the energy
+/// continues as its tangent parabola (C¹; `tests/skin.rs` checks the force by hand arithmetic).
 pub const CRUSH_STRETCH: f64 = 0.5;
 
 /// Eigen-decomposition of a symmetric 2×2 [[a, b], [b, c]]: (λ₁ ≥ λ₂, unit eigenvector of λ₁).

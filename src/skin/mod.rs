@@ -153,8 +153,9 @@ pub enum SkinError {
 /// No expression moves skin this far from rest, m: a run that does has run away.
 pub const RUNAWAY_DISPLACEMENT_M: f64 = 0.05;
 
-/// No expression moves skin this fast, m/s: facial skin moves at tenths of a metre per second
-/// in the quickest expressions, so a vertex at this speed is a numerical instability.
+/// No expression moves skin this fast, m/s: the expressions move it millimetres in tenths of a
+/// second (every shipped scene and test runs below this), so a vertex at this speed has folded
+/// over or the step has gone unstable.
 pub const RUNAWAY_SPEED_M_S: f64 = 10.0;
 
 /// Stops a simulation whose state is not finite, has run away from rest or moves impossibly
