@@ -34,6 +34,7 @@
 //! the same strains and stresses, conserves energy and settles.) The three forces sum to zero.
 //! Units: metres, pascals, newtons.
 
+use super::lanes::{rosette, Law, RosetteRest};
 use super::material::Material;
 use nalgebra::{Matrix2, Vector2, Vector3};
 
@@ -87,33 +88,6 @@ pub struct TriangleResponse {
     pub collapsed: bool,
 }
 
-fn law(m: &TriangleRest, strain: f64) -> f64 {
-    let magnitude = strain.abs();
-    let s = if magnitude <= m.transition_strain {
-        m.e1_pa * magnitude
-    } else {
-        m.e1_pa * m.transition_strain + m.e2_pa * (magnitude - m.transition_strain)
-    };
-    if strain >= 0.0 {
-        s
-    } else {
-        -s * m.compression_factor
-    }
-}
-
-fn tangent(m: &TriangleRest, strain: f64) -> f64 {
-    let e = if strain.abs() <= m.transition_strain {
-        m.e1_pa
-    } else {
-        m.e2_pa
-    };
-    if strain >= 0.0 {
-        e
-    } else {
-        e * m.compression_factor
-    }
-}
-
 /// The principal measure's floor on the stretch along the wrinkle segment. Incompressibility at
 /// constant thickness gives the stretch across as 1/λ, so the energy grows as 1/λ and its forces
 /// as 1/λ³ when the segment is crushed (a triangle folded over by its neighbours), without bound.
@@ -121,22 +95,17 @@ fn tangent(m: &TriangleRest, strain: f64) -> f64 {
 /// continues as its tangent parabola (C¹; `tests/skin.rs` checks the force by hand arithmetic).
 pub const CRUSH_STRETCH: f64 = 0.5;
 
-/// Eigen-decomposition of a symmetric 2×2 [[a, b], [b, c]]: (λ₁ ≥ λ₂, unit eigenvector of λ₁).
-pub fn symmetric_eigen(a: f64, b: f64, c: f64) -> (f64, f64, Vector2<f64>) {
-    let mean = 0.5 * (a + c);
-    let radius = (0.25 * (a - c) * (a - c) + b * b).sqrt();
-    let (l1, l2) = (mean + radius, mean - radius);
-    let v = if radius <= 1e-300 {
-        Vector2::new(1.0, 0.0)
-    } else if (a - l2).abs() >= (c - l2).abs() {
-        Vector2::new(a - l2, b).normalize()
-    } else {
-        Vector2::new(b, c - l2).normalize()
-    };
-    (l1, l2, v)
-}
-
 impl TriangleRest {
+    /// The two-phase law's constants.
+    pub fn law(&self) -> Law<f64> {
+        Law {
+            e1_pa: self.e1_pa,
+            e2_pa: self.e2_pa,
+            transition_strain: self.transition_strain,
+            compression_factor: self.compression_factor,
+        }
+    }
+
     /// Rest data of the triangle (p0, p1, p2) with material `m` and, for the principal measure,
     /// the unit principal direction `direction` (in or near the triangle's plane). `None` for a
     /// degenerate triangle.
@@ -232,36 +201,25 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
         };
     }
     let h_a0 = rest.thickness_m * rest.rest_area_m2;
+    let law = rest.law();
     match rest.mode {
         StrainMode::Rosette { rest_inverse: d } => {
-            // F = [e1 e2]·D⁻¹ (3×2), columns fa, fb.
-            let fa = e1 * d[(0, 0)] + e2 * d[(1, 0)];
-            let fb = e1 * d[(0, 1)] + e2 * d[(1, 1)];
-            let (exx, eyy, exy) = (
-                0.5 * (fa.dot(&fa) - 1.0),
-                0.5 * (fb.dot(&fb) - 1.0),
-                0.5 * fa.dot(&fb),
+            let r = rosette(
+                &RosetteRest {
+                    rest_inverse: [d[(0, 0)], d[(1, 0)], d[(0, 1)], d[(1, 1)]],
+                    thickness_area_m3: h_a0,
+                    law,
+                },
+                &x.map(|p| [p.x, p.y, p.z]),
             );
-            let (l1, l2, v) = symmetric_eigen(exx, exy, eyy);
-            let (s1, s2) = (law(rest, l1), law(rest, l2));
-            // S = s1·v vᵀ + s2·w wᵀ, w ⊥ v.
-            let (c, s) = (v.x, v.y);
-            let s11 = s1 * c * c + s2 * s * s;
-            let s22 = s1 * s * s + s2 * c * c;
-            let s12 = (s1 - s2) * c * s;
-            let pa = fa * s11 + fb * s12;
-            let pb = fa * s12 + fb * s22;
-            // H = −h·A0·P·D⁻ᵀ: force on corners 1 and 2.
-            let f1 = -(pa * d[(0, 0)] + pb * d[(0, 1)]) * h_a0;
-            let f2 = -(pa * d[(1, 0)] + pb * d[(1, 1)]) * h_a0;
             TriangleResponse {
-                forces_n: [-(f1 + f2), f1, f2],
-                strain_along: l1,
-                strain_across: l2,
-                stretch_across: (1.0 + 2.0 * l2).max(0.0).sqrt(),
-                stress_pa: [s1, s2],
-                stiffness_pa: tangent(rest, l1).max(tangent(rest, l2)),
-                past_knee: l1.abs().max(l2.abs()) > rest.transition_strain,
+                forces_n: r.forces_n.map(Vector3::from),
+                strain_along: r.strains[0],
+                strain_across: r.strains[1],
+                stretch_across: r.stretch_across,
+                stress_pa: r.stress_pa,
+                stiffness_pa: r.stiffness_pa,
+                past_knee: r.past_knee > 0.5,
                 collapsed: false,
             }
         }
@@ -280,12 +238,12 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
             // Below the crush floor the energy continues as its tangent parabola at the floor:
             // forces stay finite and grow linearly instead of as 1/λ³.
             let evaluated = stretch.max(CRUSH_STRETCH);
-            let (sa, sb) = (law(rest, evaluated - 1.0), law(rest, 1.0 / evaluated - 1.0));
+            let (sa, sb) = (law.stress_pa(evaluated - 1.0), law.stress_pa(1.0 / evaluated - 1.0));
             // dW/dλ per unit rest volume: w′(εx) − w′(εy)/λ².
             let mut dw = sa - sb / (evaluated * evaluated);
             if stretch < CRUSH_STRETCH {
-                let curvature = tangent(rest, evaluated - 1.0)
-                    + tangent(rest, 1.0 / evaluated - 1.0) / evaluated.powi(4)
+                let curvature = law.tangent_pa(evaluated - 1.0)
+                    + law.tangent_pa(1.0 / evaluated - 1.0) / evaluated.powi(4)
                     + 2.0 * sb / evaluated.powi(3);
                 dw += curvature * (stretch - evaluated);
             }
@@ -308,8 +266,8 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
                 strain_across: across,
                 stretch_across: 1.0 / stretch,
                 stress_pa: [sa, sb],
-                stiffness_pa: tangent(rest, along)
-                    .max(tangent(rest, 1.0 / evaluated - 1.0) / (evaluated * evaluated)),
+                stiffness_pa: law.tangent_pa(along)
+                    .max(law.tangent_pa(1.0 / evaluated - 1.0) / (evaluated * evaluated)),
                 past_knee: along.abs().max(across.abs()) > rest.transition_strain,
                 collapsed: false,
             }

@@ -16,13 +16,15 @@
 pub mod expressions;
 pub mod implicit;
 pub mod kernel;
+pub mod lanes;
 pub mod material;
 pub mod model;
 
 pub use expressions::{load_library, parse_library, Expression, ExpressionError};
 pub use kernel::{
-    bulge_height_m, respond, symmetric_eigen, StrainMode, TriangleResponse, TriangleRest,
+    bulge_height_m, respond, StrainMode, TriangleResponse, TriangleRest,
 };
+pub use lanes::symmetric_eigen;
 pub use material::{Material, MaterialOverride, MaterialTable};
 pub use model::{
     MassModel, ModelOptions, Scratch, SkinModel, SkinState, StepLimit, StepLimitCause, StepSummary,
@@ -208,13 +210,17 @@ pub fn check_motion(
             vertex,
             speed_m_s,
             limit_m_s: RUNAWAY_SPEED_M_S,
-            triangles: model
-                .triangle_vertices
-                .iter()
-                .zip(&model.triangle_ids)
-                .filter(|(t, _)| t.contains(&(vertex as u32)))
-                .map(|(_, id)| id.0)
-                .collect(),
+            triangles: {
+                let mut around: Vec<u32> = model
+                    .triangle_vertices
+                    .iter()
+                    .zip(&model.triangle_ids)
+                    .filter(|(t, _)| t.contains(&(vertex as u32)))
+                    .map(|(_, id)| id.0)
+                    .collect();
+                around.sort_unstable();
+                around
+            },
         });
     }
     Ok(())

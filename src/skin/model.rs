@@ -31,7 +31,12 @@
 //! after every step), scaled by √(min m_int/m_lumped) for the paper's masses, and ≤ ½·2/ω for
 //! the stiffest spring.
 
-use super::kernel::{respond, TriangleResponse, TriangleRest};
+use super::kernel::{respond, StrainMode, TriangleResponse, TriangleRest};
+use super::lanes::{
+    evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks, RosetteRest,
+    BLOCK_VALUES, LANES,
+};
+pub use super::lanes::StepSummary;
 use super::material::MaterialTable;
 use crate::anatomy::Region;
 use crate::mesh::{FaceMesh, TriangleId};
@@ -64,12 +69,6 @@ pub struct ModelOptions {
     pub min_step_s: f64,
 }
 
-/// A chunk of triangle slots and their rest data, as the force pass hands them out.
-type TriangleChunk<'a> = (
-    (&'a mut [[Vector3<f64>; 3]], &'a mut [f64]),
-    (&'a [TriangleRest], &'a [[u32; 3]]),
-);
-
 /// The simulated skin: everything prepared at rest.
 pub struct SkinModel {
     pub rest_positions_m: Vec<Vector3<f64>>,
@@ -79,9 +78,14 @@ pub struct SkinModel {
     pub triangle_rest: Vec<TriangleRest>,
     pub triangle_band_m: Vec<f64>,
     pub triangle_density: Vec<f64>,
-    /// CSR: corners of vertex j are `incidence[offsets[j]..offsets[j + 1]]`, as (slot, corner).
+    /// CSR: the corners at vertex j are entries `offsets[j]..offsets[j + 1]`, in mesh order
+    /// (the order every per-vertex sum takes), as the slot and as where the corner's force
+    /// starts in [`Scratch`]'s block-laid-out forces.
     incidence_offsets: Vec<u32>,
-    incidence: Vec<(u32, u8)>,
+    incidence_slot: Vec<u32>,
+    incidence_force: Vec<u32>,
+    /// Slots `0..rosette_blocks.count` (the rosette triangles) in lane blocks.
+    rosette_blocks: RosetteBlocks,
     pub lumped_mass_kg: Vec<f64>,
     internal_mass_kg: Vec<f64>,
     external_mass_kg: Vec<f64>,
@@ -184,18 +188,13 @@ const SHEAR_TO_NORMAL: f64 = 1.0 / 3.0;
 const CHUNK: usize = 1024;
 const PARALLEL_FROM: usize = 8192;
 
-/// What a force pass found, reduced exactly over all triangles.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StepSummary {
-    pub stiffest_modulus_pa: f64,
-    pub past_knee: bool,
-}
-
 /// Per-triangle scratch, reused every step.
 pub struct Scratch {
-    /// Each triangle's three corner forces, N (only these are kept per step: the full
-    /// responses are formed per recorded frame by [`SkinModel::responses`]).
-    forces_n: Vec<[Vector3<f64>; 3]>,
+    /// Each triangle's three corner forces, N, in blocks of [`LANES`] triangles
+    /// ([`force_index`]; the rosette slots, then the others from the next whole block). Only
+    /// these are kept per step: the full responses are formed per recorded frame by
+    /// [`SkinModel::responses`].
+    forces_n: Vec<f64>,
     /// Each triangle's stretch ratio across its wrinkle line (what the bulge height uses).
     pub stretch_across: Vec<f64>,
     /// e^(−Δt/τ_j) for the step `damping_step_s` it was computed for.
@@ -270,10 +269,10 @@ impl SkinModel {
         }
         let incidence_offsets = counts.clone();
         let mut fill = counts;
-        let mut incidence = vec![(0u32, 0u8); triangle_vertices.len() * 3];
+        let mut mesh_incidence = vec![(0u32, 0u8); triangle_vertices.len() * 3];
         for (slot, tri) in triangle_vertices.iter().enumerate() {
             for (corner, &v) in tri.iter().enumerate() {
-                incidence[fill[v as usize] as usize] = (slot as u32, corner as u8);
+                mesh_incidence[fill[v as usize] as usize] = (slot as u32, corner as u8);
                 fill[v as usize] += 1;
             }
         }
@@ -431,6 +430,62 @@ impl SkinModel {
                 }),
         );
         let spring_step_s = 0.5 * spring_limit;
+
+        // Slots are renumbered: the rosette triangles first, then the others, each in mesh
+        // order, so that the rosette ones run in lane blocks. Everything above summed in mesh
+        // order, and the incidence keeps it, so no sum changes.
+        let is_rosette = |slot: &usize| matches!(triangle_rest[*slot].mode, StrainMode::Rosette { .. });
+        let order: Vec<usize> = (0..triangle_rest.len())
+            .filter(is_rosette)
+            .chain((0..triangle_rest.len()).filter(|s| !is_rosette(s)))
+            .collect();
+        let mut new_slot = vec![0u32; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            new_slot[old] = new as u32;
+        }
+        let renumber = |slot: usize| {
+            if slot == usize::MAX {
+                slot
+            } else {
+                new_slot[slot] as usize
+            }
+        };
+        let (soft_limit_slot, stiff_limit_slot) =
+            (renumber(soft_limit_slot), renumber(stiff_limit_slot));
+        let triangle_vertices = permuted(&triangle_vertices, &order);
+        let triangle_ids = permuted(&triangle_ids, &order);
+        let triangle_rest = permuted(&triangle_rest, &order);
+        let triangle_band_m = permuted(&triangle_band_m, &order);
+        let triangle_density = permuted(&triangle_density, &order);
+        let mut rosette_blocks = RosetteBlocks::default();
+        for (vertices, rest) in triangle_vertices.iter().zip(&triangle_rest) {
+            let StrainMode::Rosette { rest_inverse: d } = rest.mode else {
+                break;
+            };
+            rosette_blocks.push(
+                *vertices,
+                RosetteRest {
+                    rest_inverse: [d[(0, 0)], d[(1, 0)], d[(0, 1)], d[(1, 1)]],
+                    thickness_area_m3: rest.thickness_m * rest.rest_area_m2,
+                    law: rest.law(),
+                },
+            );
+        }
+        rosette_blocks.finish();
+        let rosette_count = rosette_blocks.count;
+        let rosette_positions = rosette_blocks.blocks() * LANES;
+        let (incidence_slot, incidence_force) = mesh_incidence
+            .iter()
+            .map(|&(old, corner)| {
+                let slot = new_slot[old as usize] as usize;
+                let position = if slot < rosette_count {
+                    slot
+                } else {
+                    slot - rosette_count + rosette_positions
+                };
+                (slot as u32, force_index(position, corner as usize, 0) as u32)
+            })
+            .unzip();
         SkinModel {
             soft_limit_slot,
             stiff_limit_slot,
@@ -448,7 +503,9 @@ impl SkinModel {
             triangle_band_m,
             triangle_density,
             incidence_offsets,
-            incidence,
+            incidence_slot,
+            incidence_force,
+            rosette_blocks,
             lumped_mass_kg,
             internal_mass_kg,
             external_mass_kg,
@@ -475,27 +532,57 @@ impl SkinModel {
 
     pub fn scratch(&self) -> Scratch {
         Scratch {
-            forces_n: vec![[Vector3::zeros(); 3]; self.triangle_rest.len()],
+            forces_n: vec![0.0; self.force_positions() * 9],
             stretch_across: vec![1.0; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
             damping_step_s: 0.0,
         }
     }
 
+    /// Positions in the block-laid-out force buffer: the rosette slots padded to whole blocks,
+    /// then the others padded likewise.
+    fn force_positions(&self) -> usize {
+        let others = self.triangle_rest.len() - self.rosette_blocks.count;
+        (self.rosette_blocks.blocks() + others.div_ceil(LANES)) * LANES
+    }
+
     /// Fills `scratch` with every triangle's response at `positions` (fixed slots, in parallel
-    /// for large meshes) and returns the stiffest tangent modulus in effect, Pa, and whether any
-    /// triangle is past its knee — exact maxima, so the thread count cannot change them.
+    /// for large meshes; the rosette triangles [`LANES`] at a time) and returns the stiffest
+    /// tangent modulus in effect, Pa, and whether any triangle is past its knee — exact maxima,
+    /// so the thread count cannot change them.
     pub fn respond_into(&self, positions: &[Vector3<f64>], scratch: &mut Scratch) -> StepSummary {
-        let fill = |((out, stretch), (rest, tri)): TriangleChunk<'_>| {
+        let rosettes = self.rosette_blocks.count;
+        let (rosette_forces, other_forces) = scratch
+            .forces_n
+            .split_at_mut(self.rosette_blocks.blocks() * BLOCK_VALUES);
+        let (rosette_stretch, other_stretch) = scratch.stretch_across.split_at_mut(rosettes);
+        let isa = InstructionSet::best();
+        let rosette_chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
+            evaluate_rosette_blocks(
+                isa,
+                &self.rosette_blocks,
+                i * (CHUNK / LANES),
+                positions,
+                forces,
+                stretch,
+            )
+        };
+        let other_chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
             let mut summary = StepSummary::default();
-            for (((o, s), r), t) in out.iter_mut().zip(stretch.iter_mut()).zip(rest).zip(tri) {
+            for (k, s) in stretch.iter_mut().enumerate() {
+                let slot = rosettes + i * CHUNK + k;
+                let t = self.triangle_vertices[slot];
                 let x = [
                     positions[t[0] as usize],
                     positions[t[1] as usize],
                     positions[t[2] as usize],
                 ];
-                let response = respond(r, &x);
-                *o = response.forces_n;
+                let response = respond(&self.triangle_rest[slot], &x);
+                for (corner, f) in response.forces_n.iter().enumerate() {
+                    for axis in 0..3 {
+                        forces[force_index(k, corner, axis)] = f[axis];
+                    }
+                }
                 *s = response.stretch_across;
                 summary.stiffest_modulus_pa =
                     summary.stiffest_modulus_pa.max(response.stiffness_pa);
@@ -509,30 +596,34 @@ impl SkinModel {
             stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
             past_knee: a.past_knee || b.past_knee,
         };
+        let chunk_values = CHUNK * 9;
         if self.triangle_rest.len() >= PARALLEL_FROM {
-            scratch
-                .forces_n
-                .par_chunks_mut(CHUNK)
-                .zip(scratch.stretch_across.par_chunks_mut(CHUNK))
-                .zip(
-                    self.triangle_rest
-                        .par_chunks(CHUNK)
-                        .zip(self.triangle_vertices.par_chunks(CHUNK)),
-                )
-                .map(fill)
-                .reduce(StepSummary::default, combine)
+            let rosette = rosette_forces
+                .par_chunks_mut(chunk_values)
+                .zip(rosette_stretch.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(rosette_chunk)
+                .reduce(StepSummary::default, combine);
+            let other = other_forces
+                .par_chunks_mut(chunk_values)
+                .zip(other_stretch.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(other_chunk)
+                .reduce(StepSummary::default, combine);
+            combine(rosette, other)
         } else {
-            scratch
-                .forces_n
-                .chunks_mut(CHUNK)
-                .zip(scratch.stretch_across.chunks_mut(CHUNK))
-                .zip(
-                    self.triangle_rest
-                        .chunks(CHUNK)
-                        .zip(self.triangle_vertices.chunks(CHUNK)),
-                )
-                .map(fill)
-                .fold(StepSummary::default(), combine)
+            let rosette = rosette_forces
+                .chunks_mut(chunk_values)
+                .zip(rosette_stretch.chunks_mut(CHUNK))
+                .enumerate()
+                .map(rosette_chunk)
+                .fold(StepSummary::default(), combine);
+            other_forces
+                .chunks_mut(chunk_values)
+                .zip(other_stretch.chunks_mut(CHUNK))
+                .enumerate()
+                .map(other_chunk)
+                .fold(rosette, combine)
         }
     }
 
@@ -626,8 +717,14 @@ impl SkinModel {
             self.incidence_offsets[j + 1] as usize,
         );
         let mut f = Vector3::zeros();
-        for &(slot, corner) in &self.incidence[a..b] {
-            f += scratch.forces_n[slot as usize][corner as usize];
+        for &start in &self.incidence_force[a..b] {
+            let start = start as usize;
+            let forces = &scratch.forces_n;
+            f += Vector3::new(
+                forces[start],
+                forces[start + LANES],
+                forces[start + 2 * LANES],
+            );
         }
         f
     }
@@ -736,11 +833,12 @@ impl SkinModel {
     /// triangles around it): the Jacobi preconditioner of the implicit solve.
     pub fn stiffness_estimate_n_per_m(&self) -> Vec<f64> {
         let mut k = self.spring_stiffness_n_per_m.clone();
-        for (tri, rest) in self.triangle_vertices.iter().zip(&self.triangle_rest) {
-            let kt = rest.e1_pa * rest.thickness_m * rest.rest_area_m2
-                / (rest.min_altitude_m * rest.min_altitude_m);
-            for &v in tri {
-                k[v as usize] += kt;
+        for (j, k) in k.iter_mut().enumerate() {
+            let corners = self.incidence_offsets[j] as usize..self.incidence_offsets[j + 1] as usize;
+            for &slot in &self.incidence_slot[corners] {
+                let rest = &self.triangle_rest[slot as usize];
+                *k += rest.e1_pa * rest.thickness_m * rest.rest_area_m2
+                    / (rest.min_altitude_m * rest.min_altitude_m);
             }
         }
         k
@@ -773,4 +871,9 @@ pub fn majority_region(r: [Region; 3]) -> Region {
     } else {
         r[0]
     }
+}
+
+/// `values` in the order `order` lists them.
+fn permuted<T: Clone>(values: &[T], order: &[usize]) -> Vec<T> {
+    order.iter().map(|&i| values[i].clone()).collect()
 }

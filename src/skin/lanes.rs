@@ -1,0 +1,589 @@
+//! The rosette kernel written once for any number of lanes: [`f64`] for one triangle (what
+//! [`super::kernel::respond`] evaluates) and [`Lanes`] for [`LANES`] triangles at a time (what
+//! the explicit step evaluates).
+//!
+//! Both are the same sequence of IEEE-754 operations (+, −, ×, ÷, √, |·|, max and comparisons,
+//! each correctly rounded, never fused: Rust does not contract a·b + c), and branches are
+//! per-lane selects of values computed the same way. So a triangle's forces are bit for bit the
+//! same whichever lane, width or instruction set computes them, and the stage hashes do not
+//! depend on the machine (`tests/skin.rs` checks lanes against the scalar kernel bit for bit on
+//! random, compressed, knee-crossing, collapsed and NaN triangles).
+//!
+//! [`Lanes`] is a plain array whose operations are element-wise loops; the compiler turns them
+//! into vector instructions. [`rosette_lanes`] is compiled three times — for AVX-512, for
+//! AVX2 + FMA (FMA is enabled for its wider registers only; no product is fused) and for the
+//! baseline — and the step picks the widest the processor has at run time.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Triangles the explicit step evaluates at once.
+pub const LANES: usize = 8;
+
+/// The arithmetic the rosette kernel needs, lane by lane.
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    fn splat(value: f64) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    /// [`f64::max`] per lane (a NaN loses to a number).
+    fn max(self, other: Self) -> Self;
+    /// Per lane: `if self <= bound { then } else { otherwise }` (a NaN takes `otherwise`).
+    fn if_le(self, bound: Self, then: Self, otherwise: Self) -> Self;
+    /// Per lane: `if self >= bound { then } else { otherwise }`.
+    fn if_ge(self, bound: Self, then: Self, otherwise: Self) -> Self;
+    /// Per lane: `if self > bound { then } else { otherwise }`.
+    fn if_gt(self, bound: Self, then: Self, otherwise: Self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(value: f64) -> f64 {
+        value
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, other: f64) -> f64 {
+        f64::max(self, other)
+    }
+    #[inline(always)]
+    fn if_le(self, bound: f64, then: f64, otherwise: f64) -> f64 {
+        if self <= bound {
+            then
+        } else {
+            otherwise
+        }
+    }
+    #[inline(always)]
+    fn if_ge(self, bound: f64, then: f64, otherwise: f64) -> f64 {
+        if self >= bound {
+            then
+        } else {
+            otherwise
+        }
+    }
+    #[inline(always)]
+    fn if_gt(self, bound: f64, then: f64, otherwise: f64) -> f64 {
+        if self > bound {
+            then
+        } else {
+            otherwise
+        }
+    }
+}
+
+/// `[f(0), …, f(LANES − 1)]`, as a loop the compiler unrolls and vectorises (`array::from_fn`
+/// is not always inlined into the instruction-set variants, and then nothing is vectorised).
+#[inline(always)]
+fn lanewise(f: impl Fn(usize) -> f64) -> Lanes {
+    let mut values = [0.0; LANES];
+    for (l, value) in values.iter_mut().enumerate() {
+        *value = f(l);
+    }
+    Lanes(values)
+}
+
+/// `[f(0), f(1), f(2)]`.
+#[inline(always)]
+fn three<T>(f: impl Fn(usize) -> T) -> [T; 3] {
+    [f(0), f(1), f(2)]
+}
+
+/// [`LANES`] values, one per triangle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lanes(pub [f64; LANES]);
+
+impl Lanes {
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Lanes {
+        lanewise(|l| f(self.0[l]))
+    }
+    #[inline(always)]
+    fn zip(self, other: Lanes, f: impl Fn(f64, f64) -> f64) -> Lanes {
+        lanewise(|l| f(self.0[l], other.0[l]))
+    }
+    #[inline(always)]
+    fn select(
+        self,
+        bound: Lanes,
+        then: Lanes,
+        otherwise: Lanes,
+        test: impl Fn(f64, f64) -> bool,
+    ) -> Lanes {
+        lanewise(|l| {
+            if test(self.0[l], bound.0[l]) {
+                then.0[l]
+            } else {
+                otherwise.0[l]
+            }
+        })
+    }
+}
+
+macro_rules! lane_operator {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl $trait for Lanes {
+            type Output = Lanes;
+            #[inline(always)]
+            fn $method(self, other: Lanes) -> Lanes {
+                self.zip(other, |a, b| a $op b)
+            }
+        }
+    };
+}
+lane_operator!(Add, add, +);
+lane_operator!(Sub, sub, -);
+lane_operator!(Mul, mul, *);
+lane_operator!(Div, div, /);
+
+impl Neg for Lanes {
+    type Output = Lanes;
+    #[inline(always)]
+    fn neg(self) -> Lanes {
+        self.map(|a| -a)
+    }
+}
+
+impl Real for Lanes {
+    #[inline(always)]
+    fn splat(value: f64) -> Lanes {
+        Lanes([value; LANES])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Lanes {
+        self.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn abs(self) -> Lanes {
+        self.map(f64::abs)
+    }
+    #[inline(always)]
+    fn max(self, other: Lanes) -> Lanes {
+        self.zip(other, f64::max)
+    }
+    #[inline(always)]
+    fn if_le(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
+        self.select(bound, then, otherwise, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn if_ge(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
+        self.select(bound, then, otherwise, |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn if_gt(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
+        self.select(bound, then, otherwise, |a, b| a > b)
+    }
+}
+
+/// The two-phase law's constants for a triangle (Pa, Pa, strain, factor).
+#[derive(Debug, Clone, Copy)]
+pub struct Law<R> {
+    pub e1_pa: R,
+    pub e2_pa: R,
+    pub transition_strain: R,
+    pub compression_factor: R,
+}
+
+impl<R: Real> Law<R> {
+    /// Stress along one principal axis, Pa (compression scaled by κ).
+    #[inline(always)]
+    pub fn stress_pa(&self, strain: R) -> R {
+        let magnitude = strain.abs();
+        let stress = magnitude.if_le(
+            self.transition_strain,
+            self.e1_pa * magnitude,
+            self.e1_pa * self.transition_strain
+                + self.e2_pa * (magnitude - self.transition_strain),
+        );
+        strain.if_ge(R::splat(0.0), stress, -stress * self.compression_factor)
+    }
+
+    /// The tangent modulus at `strain`, Pa (κ-scaled in compression).
+    #[inline(always)]
+    pub fn tangent_pa(&self, strain: R) -> R {
+        let modulus = strain
+            .abs()
+            .if_le(self.transition_strain, self.e1_pa, self.e2_pa);
+        strain.if_ge(R::splat(0.0), modulus, modulus * self.compression_factor)
+    }
+}
+
+/// Eigen-decomposition of a symmetric 2×2 [[a, b], [b, c]]: (λ₁ ≥ λ₂, unit eigenvector of λ₁).
+#[inline(always)]
+pub fn symmetric_eigen<R: Real>(a: R, b: R, c: R) -> (R, R, [R; 2]) {
+    let mean = R::splat(0.5) * (a + c);
+    let radius = (R::splat(0.25) * (a - c) * (a - c) + b * b).sqrt();
+    let (l1, l2) = (mean + radius, mean - radius);
+    // Of the two rows of A − λ₂I (both ∥ the eigenvector), the longer is the better conditioned.
+    let first_row = (a - l2).abs().if_ge((c - l2).abs(), R::splat(1.0), R::splat(0.0));
+    let pick = |from_first: R, from_second: R| {
+        first_row.if_gt(R::splat(0.5), from_first, from_second)
+    };
+    let (x, y) = (pick(a - l2, b), pick(b, c - l2));
+    let norm = (x * x + y * y).sqrt();
+    let round = |component: R, isotropic: f64| {
+        radius.if_le(R::splat(1e-300), R::splat(isotropic), component / norm)
+    };
+    (l1, l2, [round(x, 1.0), round(y, 0.0)])
+}
+
+/// Corner positions, m, one lane per triangle: `[corner][axis]`.
+pub type Corners<R> = [[R; 3]; 3];
+
+/// A rosette triangle's rest data: D⁻¹ (column-major: d00, d10, d01, d11), h·A₀ (m³) and its law.
+#[derive(Debug, Clone, Copy)]
+pub struct RosetteRest<R> {
+    pub rest_inverse: [R; 4],
+    pub thickness_area_m3: R,
+    pub law: Law<R>,
+}
+
+/// What the rosette kernel returns, lane by lane.
+#[derive(Debug, Clone, Copy)]
+pub struct RosetteResponse<R> {
+    /// Forces on corners 0, 1, 2, N (`[corner][axis]`).
+    pub forces_n: [[R; 3]; 3],
+    /// Principal Green strains, larger first.
+    pub strains: [R; 2],
+    pub stress_pa: [R; 2],
+    pub stretch_across: R,
+    pub stiffness_pa: R,
+    /// 1 past the knee, 0 before it.
+    pub past_knee: R,
+    /// 1 for a (numerically) zero-area triangle, whose response is all zeros (stretch 1).
+    pub collapsed: R,
+}
+
+#[inline(always)]
+fn dot<R: Real>(a: [R; 3], b: [R; 3]) -> R {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn combine<R: Real>(a: [R; 3], wa: R, b: [R; 3], wb: R) -> [R; 3] {
+    three(|k| a[k] * wa + b[k] * wb)
+}
+
+/// The rosette kernel (see [`super::kernel`]): F = [e₁ e₂]·D⁻¹, E = ½(FᵀF − I), the law on E's
+/// principal values, forces −h·A₀·F·S·D⁻ᵀ.
+#[inline(always)]
+pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteResponse<R> {
+    let zero = R::splat(0.0);
+    let e1: [R; 3] = three(|k| x[1][k] - x[0][k]);
+    let e2: [R; 3] = three(|k| x[2][k] - x[0][k]);
+    let normal = [
+        e1[1] * e2[2] - e1[2] * e2[1],
+        e1[2] * e2[0] - e1[0] * e2[2],
+        e1[0] * e2[1] - e1[1] * e2[0],
+    ];
+    let twice_area_sq = dot(normal, normal);
+    let threshold = R::splat(1e-36) * dot(e1, e1) * dot(e2, e2);
+    // Not above the threshold (or NaN): collapsed.
+    let alive = twice_area_sq.if_gt(threshold, R::splat(1.0), zero);
+    let live = |value: R, dead: f64| alive.if_gt(R::splat(0.5), value, R::splat(dead));
+
+    let [d00, d10, d01, d11] = rest.rest_inverse;
+    let fa = combine(e1, d00, e2, d10);
+    let fb = combine(e1, d01, e2, d11);
+    let half = R::splat(0.5);
+    let one = R::splat(1.0);
+    let (exx, eyy, exy) = (
+        half * (dot(fa, fa) - one),
+        half * (dot(fb, fb) - one),
+        half * dot(fa, fb),
+    );
+    let (l1, l2, [c, s]) = symmetric_eigen(exx, exy, eyy);
+    let law = &rest.law;
+    let (s1, s2) = (law.stress_pa(l1), law.stress_pa(l2));
+    // S = s1·v vᵀ + s2·w wᵀ, w ⊥ v.
+    let s11 = s1 * c * c + s2 * s * s;
+    let s22 = s1 * s * s + s2 * c * c;
+    let s12 = (s1 - s2) * c * s;
+    let pa = combine(fa, s11, fb, s12);
+    let pb = combine(fa, s12, fb, s22);
+    let h_a0 = rest.thickness_area_m3;
+    let (t1, t2) = (combine(pa, d00, pb, d01), combine(pa, d10, pb, d11));
+    let f1: [R; 3] = three(|k| live(-t1[k] * h_a0, 0.0));
+    let f2: [R; 3] = three(|k| live(-t2[k] * h_a0, 0.0));
+    let f0: [R; 3] = three(|k| live(-(f1[k] + f2[k]), 0.0));
+    let knee = l1
+        .abs()
+        .max(l2.abs())
+        .if_gt(law.transition_strain, one, zero);
+    RosetteResponse {
+        forces_n: [f0, f1, f2],
+        strains: [live(l1, 0.0), live(l2, 0.0)],
+        stress_pa: [live(s1, 0.0), live(s2, 0.0)],
+        stretch_across: live((one + R::splat(2.0) * l2).max(zero).sqrt(), 1.0),
+        stiffness_pa: live(law.tangent_pa(l1).max(law.tangent_pa(l2)), 0.0),
+        past_knee: live(knee, 0.0),
+        collapsed: one - alive,
+    }
+}
+
+/// Rosette triangles' rest data laid out for [`LANES`]-wide evaluation: one array per
+/// quantity, padded to whole blocks with copies of the last triangle (whose results are
+/// computed and never read).
+#[derive(Debug, Clone, Default)]
+pub struct RosetteBlocks {
+    /// Triangles held (before padding).
+    pub count: usize,
+    corner_vertices: [Vec<u32>; 3],
+    rest_inverse: [Vec<f64>; 4],
+    thickness_area_m3: Vec<f64>,
+    law: [Vec<f64>; 4],
+    /// One past the largest vertex index used.
+    vertex_bound: usize,
+}
+
+/// Forces of one block of [`LANES`] triangles: `[corner·3 + axis][lane]`, N.
+pub const BLOCK_VALUES: usize = 9 * LANES;
+
+/// Where a force component of the triangle at position `position` lies in a block-laid-out
+/// force buffer.
+#[inline]
+pub fn force_index(position: usize, corner: usize, axis: usize) -> usize {
+    (position / LANES) * BLOCK_VALUES + (corner * 3 + axis) * LANES + position % LANES
+}
+
+impl RosetteBlocks {
+    /// Adds a triangle with corners `vertices`; `vertices` must index the positions every later
+    /// evaluation is given.
+    pub fn push(&mut self, vertices: [u32; 3], rest: RosetteRest<f64>) {
+        for (k, v) in vertices.into_iter().enumerate() {
+            self.corner_vertices[k].push(v);
+            self.vertex_bound = self.vertex_bound.max(v as usize + 1);
+        }
+        for (k, d) in rest.rest_inverse.into_iter().enumerate() {
+            self.rest_inverse[k].push(d);
+        }
+        self.thickness_area_m3.push(rest.thickness_area_m3);
+        let law = rest.law;
+        for (k, value) in [
+            law.e1_pa,
+            law.e2_pa,
+            law.transition_strain,
+            law.compression_factor,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            self.law[k].push(value);
+        }
+        self.count += 1;
+    }
+
+    /// Pads to whole blocks (call once, after the last [`push`](Self::push)).
+    pub fn finish(&mut self) {
+        let padded = self.count.div_ceil(LANES) * LANES;
+        let pad = |values: &mut Vec<f64>| {
+            if let Some(&last) = values.last() {
+                values.resize(padded, last);
+            }
+        };
+        self.rest_inverse.iter_mut().for_each(pad);
+        self.law.iter_mut().for_each(pad);
+        pad(&mut self.thickness_area_m3);
+        for v in &mut self.corner_vertices {
+            if let Some(&last) = v.last() {
+                v.resize(padded, last);
+            }
+        }
+    }
+
+    pub fn blocks(&self) -> usize {
+        self.count.div_ceil(LANES)
+    }
+
+}
+
+/// The widest instruction set the lane kernel was compiled for that this processor has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InstructionSet {
+    Avx512,
+    Avx2,
+    Baseline,
+}
+
+impl InstructionSet {
+    /// Every instruction set this processor can run, widest first (detected once).
+    pub fn available() -> &'static [InstructionSet] {
+        static AVAILABLE: std::sync::OnceLock<Vec<InstructionSet>> = std::sync::OnceLock::new();
+        AVAILABLE.get_or_init(|| {
+            let mut sets = Vec::new();
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+                {
+                    sets.push(InstructionSet::Avx512);
+                }
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    sets.push(InstructionSet::Avx2);
+                }
+            }
+            sets.push(InstructionSet::Baseline);
+            sets
+        })
+    }
+
+    /// The widest available.
+    pub fn best() -> InstructionSet {
+        InstructionSet::available()[0]
+    }
+}
+
+/// What a force pass found: the stiffest tangent modulus in effect (Pa) and whether any
+/// triangle is past its knee — maxima, exact and independent of the order they are taken in.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepSummary {
+    pub stiffest_modulus_pa: f64,
+    pub past_knee: bool,
+}
+
+/// Evaluates blocks `first_block..first_block + forces.len() / BLOCK_VALUES` of `triangles` at
+/// `positions`: their forces into `forces` (block layout, see [`force_index`]) and their
+/// stretch across the wrinkle line into `stretch_across` (one per triangle, from triangle
+/// `first_block·LANES`, padding left out).
+///
+/// # Panics
+/// If `positions` is shorter than a vertex index the triangles use.
+pub fn evaluate_rosette_blocks(
+    isa: InstructionSet,
+    triangles: &RosetteBlocks,
+    first_block: usize,
+    positions: &[nalgebra::Vector3<f64>],
+    forces: &mut [f64],
+    stretch_across: &mut [f64],
+) -> StepSummary {
+    assert!(
+        triangles.vertex_bound <= positions.len(),
+        "a rosette triangle indexes past the positions"
+    );
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        InstructionSet::Avx512 if InstructionSet::available().contains(&isa) => {
+            // SAFETY: the processor has these features (checked just above).
+            unsafe { blocks_avx512(triangles, first_block, positions, forces, stretch_across) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        InstructionSet::Avx2 if InstructionSet::available().contains(&isa) => {
+            // SAFETY: as above.
+            unsafe { blocks_avx2(triangles, first_block, positions, forces, stretch_across) }
+        }
+        _ => blocks(triangles, first_block, positions, forces, stretch_across),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn blocks_avx512(
+    triangles: &RosetteBlocks,
+    first_block: usize,
+    positions: &[nalgebra::Vector3<f64>],
+    forces: &mut [f64],
+    stretch_across: &mut [f64],
+) -> StepSummary {
+    blocks(triangles, first_block, positions, forces, stretch_across)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn blocks_avx2(
+    triangles: &RosetteBlocks,
+    first_block: usize,
+    positions: &[nalgebra::Vector3<f64>],
+    forces: &mut [f64],
+    stretch_across: &mut [f64],
+) -> StepSummary {
+    blocks(triangles, first_block, positions, forces, stretch_across)
+}
+
+#[inline(always)]
+fn blocks(
+    triangles: &RosetteBlocks,
+    first_block: usize,
+    positions: &[nalgebra::Vector3<f64>],
+    forces: &mut [f64],
+    stretch_across: &mut [f64],
+) -> StepSummary {
+    let mut stiffest = Lanes::splat(0.0);
+    let mut knee = Lanes::splat(0.0);
+    for (i, out) in forces.chunks_exact_mut(BLOCK_VALUES).enumerate() {
+        let base = (first_block + i) * LANES;
+        let x = [
+            gather(&triangles.corner_vertices[0], base, positions),
+            gather(&triangles.corner_vertices[1], base, positions),
+            gather(&triangles.corner_vertices[2], base, positions),
+        ];
+        let rest = RosetteRest {
+            rest_inverse: [
+                load(&triangles.rest_inverse[0], base),
+                load(&triangles.rest_inverse[1], base),
+                load(&triangles.rest_inverse[2], base),
+                load(&triangles.rest_inverse[3], base),
+            ],
+            thickness_area_m3: load(&triangles.thickness_area_m3, base),
+            law: Law {
+                e1_pa: load(&triangles.law[0], base),
+                e2_pa: load(&triangles.law[1], base),
+                transition_strain: load(&triangles.law[2], base),
+                compression_factor: load(&triangles.law[3], base),
+            },
+        };
+        let r = rosette(&rest, &x);
+        for (row, values) in out.chunks_exact_mut(LANES).enumerate() {
+            values.copy_from_slice(&r.forces_n[row / 3][row % 3].0);
+        }
+        let from = i * LANES;
+        let live = (triangles.count - base).min(LANES);
+        stretch_across[from..from + live].copy_from_slice(&r.stretch_across.0[..live]);
+        stiffest = stiffest.max(r.stiffness_pa);
+        knee = knee.max(r.past_knee);
+    }
+    StepSummary {
+        stiffest_modulus_pa: stiffest.0.into_iter().fold(0.0, f64::max),
+        past_knee: knee.0.iter().any(|&k| k > 0.5),
+    }
+}
+
+/// One block's values of a per-triangle quantity.
+#[inline(always)]
+fn load(values: &[f64], base: usize) -> Lanes {
+    Lanes(values[base..base + LANES].try_into().expect("a whole block"))
+}
+
+/// One block's corner positions, by axis.
+#[inline(always)]
+fn gather(
+    vertices: &[u32],
+    base: usize,
+    positions: &[nalgebra::Vector3<f64>],
+) -> [Lanes; 3] {
+    let vertices: &[u32; LANES] = vertices[base..base + LANES]
+        .try_into()
+        .expect("a whole block");
+    let mut axes = [[0.0; LANES]; 3];
+    for (l, &v) in vertices.iter().enumerate() {
+        let p = &positions[v as usize];
+        axes[0][l] = p.x;
+        axes[1][l] = p.y;
+        axes[2][l] = p.z;
+    }
+    axes.map(Lanes)
+}
