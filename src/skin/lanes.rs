@@ -87,7 +87,7 @@ impl Real for f64 {
 /// `[f(0), …, f(LANES − 1)]`, as a loop the compiler unrolls and vectorises (`array::from_fn`
 /// is not always inlined into the instruction-set variants, and then nothing is vectorised).
 #[inline(always)]
-fn lanewise(f: impl Fn(usize) -> f64) -> Lanes {
+pub(crate) fn lanewise(f: impl Fn(usize) -> f64) -> Lanes {
     let mut values = [0.0; LANES];
     for (l, value) in values.iter_mut().enumerate() {
         *value = f(l);
@@ -97,7 +97,7 @@ fn lanewise(f: impl Fn(usize) -> f64) -> Lanes {
 
 /// `[f(0), f(1), f(2)]`.
 #[inline(always)]
-fn three<T>(f: impl Fn(usize) -> T) -> [T; 3] {
+pub(crate) fn three<T>(f: impl Fn(usize) -> T) -> [T; 3] {
     [f(0), f(1), f(2)]
 }
 

@@ -13,6 +13,7 @@
 //! (assembly, masses, springs, the explicit step and its stability limit), [`material`] (the
 //! table and its sources), [`expressions`] (timelines).
 
+pub mod advance;
 pub mod expressions;
 pub mod implicit;
 pub mod kernel;

@@ -31,6 +31,7 @@
 //! after every step), scaled by √(min m_int/m_lumped) for the paper's masses, and ≤ ½·2/ω for
 //! the stiffest spring.
 
+use super::advance::{advance_blocks, CornerRows, VertexInputs};
 use super::kernel::{respond, StrainMode, TriangleResponse, TriangleRest};
 use super::lanes::{
     evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks, RosetteRest,
@@ -86,6 +87,8 @@ pub struct SkinModel {
     incidence_force: Vec<u32>,
     /// Slots `0..rosette_blocks.count` (the rosette triangles) in lane blocks.
     rosette_blocks: RosetteBlocks,
+    /// The incidence in rows of [`LANES`] vertices, for the vertex pass.
+    corner_rows: CornerRows,
     pub lumped_mass_kg: Vec<f64>,
     internal_mass_kg: Vec<f64>,
     external_mass_kg: Vec<f64>,
@@ -474,7 +477,7 @@ impl SkinModel {
         rosette_blocks.finish();
         let rosette_count = rosette_blocks.count;
         let rosette_positions = rosette_blocks.blocks() * LANES;
-        let (incidence_slot, incidence_force) = mesh_incidence
+        let (incidence_slot, incidence_force): (Vec<u32>, Vec<u32>) = mesh_incidence
             .iter()
             .map(|&(old, corner)| {
                 let slot = new_slot[old as usize] as usize;
@@ -486,6 +489,13 @@ impl SkinModel {
                 (slot as u32, force_index(position, corner as usize, 0) as u32)
             })
             .unzip();
+        let others = triangle_rest.len() - rosette_count;
+        let force_values = (rosette_positions + others.div_ceil(LANES) * LANES) * 9;
+        let corner_rows = CornerRows::new(
+            &incidence_offsets,
+            &incidence_force,
+            u32::try_from(force_values).expect("fewer than 4·10⁸ triangles"),
+        );
         SkinModel {
             soft_limit_slot,
             stiff_limit_slot,
@@ -506,6 +516,7 @@ impl SkinModel {
             incidence_slot,
             incidence_force,
             rosette_blocks,
+            corner_rows,
             lumped_mass_kg,
             internal_mass_kg,
             external_mass_kg,
@@ -532,7 +543,8 @@ impl SkinModel {
 
     pub fn scratch(&self) -> Scratch {
         Scratch {
-            forces_n: vec![0.0; self.force_positions() * 9],
+            // A last block of zeros, never written, is what padded corner rows read.
+            forces_n: vec![0.0; self.force_positions() * 9 + BLOCK_VALUES],
             stretch_across: vec![1.0; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
             damping_step_s: 0.0,
@@ -774,22 +786,48 @@ impl SkinModel {
             *v *= scratch_ref.damping_factor[j];
             *x += *v * dt_s;
         };
+        let inputs = VertexInputs {
+            rows: &self.corner_rows,
+            forces_n: &scratch_ref.forces_n,
+            lumped_mass_kg: &self.lumped_mass_kg,
+            internal_mass_kg: &self.internal_mass_kg,
+            external_mass_kg: &self.external_mass_kg,
+            mass_model: self.mass_model,
+            spring_stiffness_n_per_m: &self.spring_stiffness_n_per_m,
+            target_rest: &self.target_rest,
+            target_root: &self.target_root,
+            target_muscle: &self.target_muscle,
+            tie_axis: &self.tie_axis,
+            shear_to_normal: SHEAR_TO_NORMAL,
+            damping_factor: &scratch_ref.damping_factor,
+            contractions,
+            dt_s,
+        };
+        let isa = InstructionSet::best();
+        let in_lanes = self.corner_rows.blocks() * LANES;
+        let (x_lanes, x_tail) = state.positions_m.split_at_mut(in_lanes);
+        let (v_lanes, v_tail) = state.velocities_m_s.split_at_mut(in_lanes);
+        let blocks = |(i, (x, v)): (usize, (&mut [Vector3<f64>], &mut [Vector3<f64>]))| {
+            advance_blocks(isa, &inputs, i * (CHUNK / LANES), x, v)
+        };
         if self.vertex_count() >= PARALLEL_FROM / 2 {
-            state
-                .positions_m
-                .par_iter_mut()
-                .with_min_len(CHUNK)
-                .zip(state.velocities_m_s.par_iter_mut())
+            x_lanes
+                .par_chunks_mut(CHUNK)
+                .zip(v_lanes.par_chunks_mut(CHUNK))
                 .enumerate()
-                .for_each(advance);
+                .for_each(blocks);
         } else {
-            state
-                .positions_m
-                .iter_mut()
-                .zip(state.velocities_m_s.iter_mut())
+            x_lanes
+                .chunks_mut(CHUNK)
+                .zip(v_lanes.chunks_mut(CHUNK))
                 .enumerate()
-                .for_each(advance);
+                .for_each(blocks);
         }
+        x_tail
+            .iter_mut()
+            .zip(v_tail.iter_mut())
+            .enumerate()
+            .for_each(|(k, xv)| advance((in_lanes + k, xv)));
         self.respond_into(&state.positions_m, scratch)
     }
 

@@ -1,0 +1,208 @@
+//! The vertex half of the explicit step, [`LANES`] vertices at a time: each vertex sums its
+//! corners' forces in mesh order, adds its connective spring and moves (semi-implicit Euler with
+//! exact damping; the physics is in [`super::model`]).
+//!
+//! It is the same arithmetic as [`super::model::SkinModel`]'s one-vertex form, lane by lane, so
+//! the positions are bit for bit those of a vertex-by-vertex pass. A vertex with fewer corners
+//! than the widest in its block adds +0 from a block of zeros: a sum that starts at +0 can never
+//! be −0 (round to nearest), and x + (+0) = x for every other x, so the padding changes no bit.
+
+use super::lanes::{lanewise, three, InstructionSet, Lanes, Real, LANES};
+use super::model::MassModel;
+use nalgebra::Vector3;
+
+/// For each block of [`LANES`] vertices, rows of one force start per lane (where the corner's
+/// x component lies in the block-laid-out forces; y and z follow at strides of [`LANES`]).
+#[derive(Debug, Clone, Default)]
+pub struct CornerRows {
+    /// Block b's rows are `row_offsets[b]..row_offsets[b + 1]`.
+    row_offsets: Vec<u32>,
+    /// Row r's lanes are `starts[r·LANES..(r + 1)·LANES]`.
+    starts: Vec<u32>,
+}
+
+impl CornerRows {
+    /// Rows for `vertex_count` vertices whose corners' force starts are
+    /// `starts[offsets[j]..offsets[j + 1]]`; a missing corner reads `zero_start`, where three
+    /// zeros lie at strides of [`LANES`].
+    pub fn new(offsets: &[u32], starts: &[u32], zero_start: u32) -> CornerRows {
+        let vertex_count = offsets.len() - 1;
+        let mut rows = CornerRows {
+            row_offsets: vec![0],
+            starts: Vec::new(),
+        };
+        for block in 0..vertex_count / LANES {
+            let corners = |l: usize| {
+                let j = block * LANES + l;
+                &starts[offsets[j] as usize..offsets[j + 1] as usize]
+            };
+            let depth = (0..LANES).map(|l| corners(l).len()).max().unwrap_or(0);
+            for row in 0..depth {
+                rows.starts.extend(
+                    (0..LANES).map(|l| corners(l).get(row).copied().unwrap_or(zero_start)),
+                );
+            }
+            rows.row_offsets
+                .push(rows.row_offsets.last().copied().unwrap_or(0) + depth as u32);
+        }
+        rows
+    }
+
+    /// Whole blocks of vertices the rows cover (the vertices past them are the tail).
+    pub fn blocks(&self) -> usize {
+        self.row_offsets.len() - 1
+    }
+}
+
+/// What the vertex pass reads, per vertex (vertex j at index j).
+pub struct VertexInputs<'a> {
+    pub rows: &'a CornerRows,
+    /// Block-laid-out triangle forces, N.
+    pub forces_n: &'a [f64],
+    pub lumped_mass_kg: &'a [f64],
+    pub internal_mass_kg: &'a [f64],
+    pub external_mass_kg: &'a [f64],
+    pub mass_model: MassModel,
+    pub spring_stiffness_n_per_m: &'a [f64],
+    pub target_rest: &'a [Vector3<f64>],
+    pub target_root: &'a [Vector3<f64>],
+    /// The muscle a vertex's tie follows, `u16::MAX` for a fixed anchor.
+    pub target_muscle: &'a [u16],
+    pub tie_axis: &'a [Vector3<f64>],
+    pub shear_to_normal: f64,
+    pub damping_factor: &'a [f64],
+    pub contractions: &'a [f64],
+    pub dt_s: f64,
+}
+
+/// Advances the vertices of blocks `first_block..` covered by `positions` and `velocities`
+/// (whole blocks, starting at vertex `first_block·LANES`), with the widest instruction set
+/// `isa` allows.
+pub fn advance_blocks(
+    isa: InstructionSet,
+    inputs: &VertexInputs<'_>,
+    first_block: usize,
+    positions: &mut [Vector3<f64>],
+    velocities: &mut [Vector3<f64>],
+) {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        InstructionSet::Avx512 if InstructionSet::available().contains(&isa) => {
+            // SAFETY: the processor has these features (checked just above).
+            unsafe { advance_avx512(inputs, first_block, positions, velocities) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        InstructionSet::Avx2 if InstructionSet::available().contains(&isa) => {
+            // SAFETY: as above.
+            unsafe { advance_avx2(inputs, first_block, positions, velocities) }
+        }
+        _ => advance(inputs, first_block, positions, velocities),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn advance_avx512(
+    inputs: &VertexInputs<'_>,
+    first_block: usize,
+    positions: &mut [Vector3<f64>],
+    velocities: &mut [Vector3<f64>],
+) {
+    advance(inputs, first_block, positions, velocities)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn advance_avx2(
+    inputs: &VertexInputs<'_>,
+    first_block: usize,
+    positions: &mut [Vector3<f64>],
+    velocities: &mut [Vector3<f64>],
+) {
+    advance(inputs, first_block, positions, velocities)
+}
+
+#[inline(always)]
+fn advance(
+    inputs: &VertexInputs<'_>,
+    first_block: usize,
+    positions: &mut [Vector3<f64>],
+    velocities: &mut [Vector3<f64>],
+) {
+    let dt = Lanes::splat(inputs.dt_s);
+    let zero = Lanes::splat(0.0);
+    for (i, (x, v)) in positions
+        .chunks_exact_mut(LANES)
+        .zip(velocities.chunks_exact_mut(LANES))
+        .enumerate()
+    {
+        let block = first_block + i;
+        let j0 = block * LANES;
+        let mut internal = [zero; 3];
+        let rows = inputs.rows.row_offsets[block] as usize..inputs.rows.row_offsets[block + 1] as usize;
+        for row in rows {
+            let starts: &[u32; LANES] = inputs.rows.starts[row * LANES..(row + 1) * LANES]
+                .try_into()
+                .expect("a whole row");
+            for (axis, f) in internal.iter_mut().enumerate() {
+                *f = *f + lanewise(|l| inputs.forces_n[starts[l] as usize + axis * LANES]);
+            }
+        }
+        let per_vertex = |values: &[f64]| -> Lanes {
+            Lanes(values[j0..j0 + LANES].try_into().expect("a whole block"))
+        };
+        // `values`: this block's vertices.
+        let by_axis = |values: &[Vector3<f64>]| -> [Lanes; 3] {
+            let mut axes = [[0.0; LANES]; 3];
+            for (l, p) in values[..LANES].iter().enumerate() {
+                axes[0][l] = p.x;
+                axes[1][l] = p.y;
+                axes[2][l] = p.z;
+            }
+            axes.map(Lanes)
+        };
+        let muscle = &inputs.target_muscle[j0..j0 + LANES];
+        let anchored = lanewise(|l| if muscle[l] == u16::MAX { 1.0 } else { 0.0 });
+        let keep = lanewise(|l| match muscle[l] {
+            u16::MAX => 1.0,
+            m => 1.0 - inputs.contractions[m as usize],
+        });
+        let (rest, root) = (by_axis(&inputs.target_rest[j0..]), by_axis(&inputs.target_root[j0..]));
+        let target: [Lanes; 3] = three(|a| {
+            anchored.if_gt(Lanes::splat(0.5), rest[a], root[a] + (rest[a] - root[a]) * keep)
+        });
+        let (old_x, old_v) = (by_axis(x), by_axis(v));
+        let d: [Lanes; 3] = three(|a| target[a] - old_x[a]);
+        let axis = by_axis(&inputs.tie_axis[j0..]);
+        let along_length = d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2];
+        let stiffness = per_vertex(inputs.spring_stiffness_n_per_m);
+        let shear = Lanes::splat(inputs.shear_to_normal);
+        let external: [Lanes; 3] = three(|a| {
+            let along = axis[a] * along_length;
+            (along + (d[a] - along) * shear) * stiffness
+        });
+        let mass = per_vertex(inputs.lumped_mass_kg);
+        let acceleration: [Lanes; 3] = match inputs.mass_model {
+            MassModel::Lumped => three(|a| (internal[a] + external[a]) / mass),
+            MassModel::Paper => {
+                let (mi, me) = (
+                    per_vertex(inputs.internal_mass_kg),
+                    per_vertex(inputs.external_mass_kg),
+                );
+                three(|a| internal[a] / mi + external[a] / me)
+            }
+        };
+        let damping = per_vertex(inputs.damping_factor);
+        for a in 0..3 {
+            let new_v = (old_v[a] + acceleration[a] * dt) * damping;
+            let new_x = old_x[a] + new_v * dt;
+            // A massless vertex (held at rest) does not move.
+            let moved_v = mass.if_gt(zero, new_v, old_v[a]);
+            let moved_x = mass.if_gt(zero, new_x, old_x[a]);
+            for l in 0..LANES {
+                v[l][a] = moved_v.0[l];
+                x[l][a] = moved_x.0[l];
+            }
+        }
+    }
+}
