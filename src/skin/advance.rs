@@ -64,11 +64,12 @@ pub struct VertexInputs<'a> {
     pub external_mass_kg: &'a [f64],
     pub mass_model: MassModel,
     pub spring_stiffness_n_per_m: &'a [f64],
-    pub target_rest: &'a [Vector3<f64>],
-    pub target_root: &'a [Vector3<f64>],
+    /// Tie targets at c = 0 and their attachments, m, and the ties' unit directions, by axis.
+    pub target_rest: &'a [Vec<f64>; 3],
+    pub target_root: &'a [Vec<f64>; 3],
     /// The muscle a vertex's tie follows, `u16::MAX` for a fixed anchor.
     pub target_muscle: &'a [u16],
-    pub tie_axis: &'a [Vector3<f64>],
+    pub tie_axis: &'a [Vec<f64>; 3],
     pub shear_to_normal: f64,
     pub damping_factor: &'a [f64],
     pub contractions: &'a [f64],
@@ -167,13 +168,14 @@ fn advance(
             u16::MAX => 1.0,
             m => 1.0 - inputs.contractions[m as usize],
         });
-        let (rest, root) = (by_axis(&inputs.target_rest[j0..]), by_axis(&inputs.target_root[j0..]));
+        let by_axis_soa = |values: &[Vec<f64>; 3]| three(|a| per_vertex(&values[a]));
+        let (rest, root) = (by_axis_soa(inputs.target_rest), by_axis_soa(inputs.target_root));
         let target: [Lanes; 3] = three(|a| {
             anchored.if_gt(Lanes::splat(0.5), rest[a], root[a] + (rest[a] - root[a]) * keep)
         });
         let (old_x, old_v) = (by_axis(x), by_axis(v));
         let d: [Lanes; 3] = three(|a| target[a] - old_x[a]);
-        let axis = by_axis(&inputs.tie_axis[j0..]);
+        let axis = by_axis_soa(inputs.tie_axis);
         let along_length = d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2];
         let stiffness = per_vertex(inputs.spring_stiffness_n_per_m);
         let shear = Lanes::splat(inputs.shear_to_normal);

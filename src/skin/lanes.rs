@@ -17,7 +17,7 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Triangles the explicit step evaluates at once.
-pub const LANES: usize = 8;
+pub const LANES: usize = 16;
 
 /// The arithmetic the rosette kernel needs, lane by lane.
 pub trait Real:
@@ -471,10 +471,6 @@ pub fn evaluate_rosette_blocks(
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
-    assert!(
-        triangles.vertex_bound <= positions.len(),
-        "a rosette triangle indexes past the positions"
-    );
     match isa {
         #[cfg(target_arch = "x86_64")]
         InstructionSet::Avx512 if InstructionSet::available().contains(&isa) => {
@@ -522,15 +518,23 @@ fn blocks(
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
+    assert!(
+        triangles.vertex_bound <= positions.len(),
+        "a rosette triangle indexes past the positions"
+    );
     let mut stiffest = Lanes::splat(0.0);
     let mut knee = Lanes::splat(0.0);
     for (i, out) in forces.chunks_exact_mut(BLOCK_VALUES).enumerate() {
         let base = (first_block + i) * LANES;
-        let x = [
-            gather(&triangles.corner_vertices[0], base, positions),
-            gather(&triangles.corner_vertices[1], base, positions),
-            gather(&triangles.corner_vertices[2], base, positions),
-        ];
+        // SAFETY: every index pushed raised `vertex_bound` above it (padding repeats pushed
+        // indices), and vertex_bound ≤ positions.len() is asserted above.
+        let x = unsafe {
+            [
+                gather(&triangles.corner_vertices[0], base, positions),
+                gather(&triangles.corner_vertices[1], base, positions),
+                gather(&triangles.corner_vertices[2], base, positions),
+            ]
+        };
         let rest = RosetteRest {
             rest_inverse: [
                 load(&triangles.rest_inverse[0], base),
@@ -569,8 +573,12 @@ fn load(values: &[f64], base: usize) -> Lanes {
 }
 
 /// One block's corner positions, by axis.
+///
+/// # Safety
+/// Every vertex index in the block must be below `positions.len()` ([`blocks`] asserts that
+/// of all of them once, through `vertex_bound`).
 #[inline(always)]
-fn gather(
+unsafe fn gather(
     vertices: &[u32],
     base: usize,
     positions: &[nalgebra::Vector3<f64>],
@@ -580,7 +588,9 @@ fn gather(
         .expect("a whole block");
     let mut axes = [[0.0; LANES]; 3];
     for (l, &v) in vertices.iter().enumerate() {
-        let p = &positions[v as usize];
+        // SAFETY: v < positions.len() (the function's contract); the checks this skips cost a
+        // compare and a branch per lane and corner in the hottest loop.
+        let p = unsafe { positions.get_unchecked(v as usize) };
         axes[0][l] = p.x;
         axes[1][l] = p.y;
         axes[2][l] = p.z;

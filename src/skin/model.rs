@@ -89,6 +89,8 @@ pub struct SkinModel {
     rosette_blocks: RosetteBlocks,
     /// The incidence in rows of [`LANES`] vertices, for the vertex pass.
     corner_rows: CornerRows,
+    /// `target_rest`, `target_root` and `tie_axis` by axis, for the vertex pass.
+    spring_by_axis: [[Vec<f64>; 3]; 3],
     pub lumped_mass_kg: Vec<f64>,
     internal_mass_kg: Vec<f64>,
     external_mass_kg: Vec<f64>,
@@ -496,7 +498,15 @@ impl SkinModel {
             &incidence_force,
             u32::try_from(force_values).expect("fewer than 4·10⁸ triangles"),
         );
+        let by_axis =
+            |values: &[Vector3<f64>]| [0, 1, 2].map(|a| values.iter().map(|p| p[a]).collect());
+        let spring_by_axis = [
+            by_axis(&target_rest),
+            by_axis(&target_root),
+            by_axis(&tie_axis),
+        ];
         SkinModel {
+            spring_by_axis,
             soft_limit_slot,
             stiff_limit_slot,
             spring_limit_vertex,
@@ -794,10 +804,10 @@ impl SkinModel {
             external_mass_kg: &self.external_mass_kg,
             mass_model: self.mass_model,
             spring_stiffness_n_per_m: &self.spring_stiffness_n_per_m,
-            target_rest: &self.target_rest,
-            target_root: &self.target_root,
+            target_rest: &self.spring_by_axis[0],
+            target_root: &self.spring_by_axis[1],
             target_muscle: &self.target_muscle,
-            tie_axis: &self.tie_axis,
+            tie_axis: &self.spring_by_axis[2],
             shear_to_normal: SHEAR_TO_NORMAL,
             damping_factor: &scratch_ref.damping_factor,
             contractions,
