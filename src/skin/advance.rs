@@ -7,7 +7,9 @@
 //! than the widest in its block adds +0 from a block of zeros: a sum that starts at +0 can never
 //! be −0 (round to nearest), and x + (+0) = x for every other x, so the padding changes no bit.
 
-use super::lanes::{lanewise, three, InstructionSet, Lanes, Real, LANES};
+#[cfg(target_arch = "x86_64")]
+use super::lanes::Zmm;
+use super::lanes::{load, three, InstructionSet, Lanes, Wide, LANES};
 use super::model::MassModel;
 use nalgebra::Vector3;
 
@@ -97,7 +99,7 @@ pub fn advance_blocks(
             // SAFETY: as above.
             unsafe { advance_avx2(inputs, first_block, positions, velocities) }
         }
-        _ => advance(inputs, first_block, positions, velocities),
+        _ => advance::<Lanes>(inputs, first_block, positions, velocities),
     }
 }
 
@@ -109,7 +111,7 @@ fn advance_avx512(
     positions: &mut [Vector3<f64>],
     velocities: &mut [Vector3<f64>],
 ) {
-    advance(inputs, first_block, positions, velocities)
+    advance::<Zmm>(inputs, first_block, positions, velocities)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -120,18 +122,20 @@ fn advance_avx2(
     positions: &mut [Vector3<f64>],
     velocities: &mut [Vector3<f64>],
 ) {
-    advance(inputs, first_block, positions, velocities)
+    advance::<Lanes>(inputs, first_block, positions, velocities)
 }
 
 #[inline(always)]
-fn advance(
+fn advance<W: Wide>(
     inputs: &VertexInputs<'_>,
     first_block: usize,
     positions: &mut [Vector3<f64>],
     velocities: &mut [Vector3<f64>],
 ) {
-    let dt = Lanes::splat(inputs.dt_s);
-    let zero = Lanes::splat(0.0);
+    let dt = W::splat(inputs.dt_s);
+    let zero = W::splat(0.0);
+    let half = W::splat(0.5);
+    let shear = W::splat(inputs.shear_to_normal);
     for (i, (x, v)) in positions
         .chunks_exact_mut(LANES)
         .zip(velocities.chunks_exact_mut(LANES))
@@ -146,65 +150,80 @@ fn advance(
                 .try_into()
                 .expect("a whole row");
             for (axis, f) in internal.iter_mut().enumerate() {
-                *f = *f + lanewise(|l| inputs.forces_n[starts[l] as usize + axis * LANES]);
+                let mut values = [0.0; LANES];
+                for (value, &start) in values.iter_mut().zip(starts) {
+                    *value = inputs.forces_n[start as usize + axis * LANES];
+                }
+                *f = *f + W::from_array(values);
             }
         }
-        let per_vertex = |values: &[f64]| -> Lanes {
-            Lanes(values[j0..j0 + LANES].try_into().expect("a whole block"))
-        };
-        // `values`: this block's vertices.
-        let by_axis = |values: &[Vector3<f64>]| -> [Lanes; 3] {
-            let mut axes = [[0.0; LANES]; 3];
-            for (l, p) in values[..LANES].iter().enumerate() {
-                axes[0][l] = p.x;
-                axes[1][l] = p.y;
-                axes[2][l] = p.z;
+        let muscle: &[u16; LANES] = inputs.target_muscle[j0..j0 + LANES]
+            .try_into()
+            .expect("a whole block");
+        let mut anchored = [0.0; LANES];
+        let mut keep = [1.0; LANES];
+        for l in 0..LANES {
+            match muscle[l] {
+                u16::MAX => anchored[l] = 1.0,
+                m => keep[l] = 1.0 - inputs.contractions[m as usize],
             }
-            axes.map(Lanes)
-        };
-        let muscle = &inputs.target_muscle[j0..j0 + LANES];
-        let anchored = lanewise(|l| if muscle[l] == u16::MAX { 1.0 } else { 0.0 });
-        let keep = lanewise(|l| match muscle[l] {
-            u16::MAX => 1.0,
-            m => 1.0 - inputs.contractions[m as usize],
-        });
-        let by_axis_soa = |values: &[Vec<f64>; 3]| three(|a| per_vertex(&values[a]));
-        let (rest, root) = (by_axis_soa(inputs.target_rest), by_axis_soa(inputs.target_root));
-        let target: [Lanes; 3] = three(|a| {
-            anchored.if_gt(Lanes::splat(0.5), rest[a], root[a] + (rest[a] - root[a]) * keep)
-        });
-        let (old_x, old_v) = (by_axis(x), by_axis(v));
-        let d: [Lanes; 3] = three(|a| target[a] - old_x[a]);
-        let axis = by_axis_soa(inputs.tie_axis);
+        }
+        let (anchored, keep) = (W::from_array(anchored), W::from_array(keep));
+        let (rest, root) = (
+            by_axis::<W>(inputs.target_rest, j0),
+            by_axis::<W>(inputs.target_root, j0),
+        );
+        let target: [W; 3] =
+            three!(|a| anchored.if_gt(half, rest[a], root[a] + (rest[a] - root[a]) * keep));
+        let (old_x, old_v) = (deinterleave::<W>(x), deinterleave::<W>(v));
+        let d: [W; 3] = three!(|a| target[a] - old_x[a]);
+        let axis = by_axis::<W>(inputs.tie_axis, j0);
         let along_length = d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2];
-        let stiffness = per_vertex(inputs.spring_stiffness_n_per_m);
-        let shear = Lanes::splat(inputs.shear_to_normal);
-        let external: [Lanes; 3] = three(|a| {
+        let stiffness = load::<W>(inputs.spring_stiffness_n_per_m, j0);
+        let external: [W; 3] = three!(|a| {
             let along = axis[a] * along_length;
             (along + (d[a] - along) * shear) * stiffness
         });
-        let mass = per_vertex(inputs.lumped_mass_kg);
-        let acceleration: [Lanes; 3] = match inputs.mass_model {
-            MassModel::Lumped => three(|a| (internal[a] + external[a]) / mass),
+        let mass = load::<W>(inputs.lumped_mass_kg, j0);
+        let acceleration: [W; 3] = match inputs.mass_model {
+            MassModel::Lumped => three!(|a| (internal[a] + external[a]) / mass),
             MassModel::Paper => {
-                let (mi, me) = (
-                    per_vertex(inputs.internal_mass_kg),
-                    per_vertex(inputs.external_mass_kg),
-                );
-                three(|a| internal[a] / mi + external[a] / me)
+                let mi = load::<W>(inputs.internal_mass_kg, j0);
+                let me = load::<W>(inputs.external_mass_kg, j0);
+                three!(|a| internal[a] / mi + external[a] / me)
             }
         };
-        let damping = per_vertex(inputs.damping_factor);
+        let damping = load::<W>(inputs.damping_factor, j0);
+        let mut moved_x = [[0.0; LANES]; 3];
+        let mut moved_v = [[0.0; LANES]; 3];
         for a in 0..3 {
             let new_v = (old_v[a] + acceleration[a] * dt) * damping;
             let new_x = old_x[a] + new_v * dt;
             // A massless vertex (held at rest) does not move.
-            let moved_v = mass.if_gt(zero, new_v, old_v[a]);
-            let moved_x = mass.if_gt(zero, new_x, old_x[a]);
-            for l in 0..LANES {
-                v[l][a] = moved_v.0[l];
-                x[l][a] = moved_x.0[l];
-            }
+            moved_v[a] = mass.if_gt(zero, new_v, old_v[a]).to_array();
+            moved_x[a] = mass.if_gt(zero, new_x, old_x[a]).to_array();
+        }
+        for l in 0..LANES {
+            v[l] = Vector3::new(moved_v[0][l], moved_v[1][l], moved_v[2][l]);
+            x[l] = Vector3::new(moved_x[0][l], moved_x[1][l], moved_x[2][l]);
         }
     }
+}
+
+/// A block's values of a per-vertex quantity stored by axis.
+#[inline(always)]
+fn by_axis<W: Wide>(values: &[Vec<f64>; 3], j0: usize) -> [W; 3] {
+    three!(|a| load::<W>(&values[a], j0))
+}
+
+/// A block's vectors (the first [`LANES`] of `values`), by axis.
+#[inline(always)]
+fn deinterleave<W: Wide>(values: &[Vector3<f64>]) -> [W; 3] {
+    let mut axes = [[0.0; LANES]; 3];
+    for (l, p) in values[..LANES].iter().enumerate() {
+        axes[0][l] = p.x;
+        axes[1][l] = p.y;
+        axes[2][l] = p.z;
+    }
+    three!(|a| W::from_array(axes[a]))
 }

@@ -96,6 +96,18 @@ pub struct TriangleResponse {
 pub const CRUSH_STRETCH: f64 = 0.5;
 
 impl TriangleRest {
+    /// The rest data the lane kernel reads, for a rosette triangle (None for a principal one).
+    pub fn rosette_rest(&self) -> Option<RosetteRest<f64>> {
+        let StrainMode::Rosette { rest_inverse: d } = self.mode else {
+            return None;
+        };
+        Some(RosetteRest {
+            rest_inverse: [d[(0, 0)], d[(1, 0)], d[(0, 1)], d[(1, 1)]],
+            thickness_area_m3: self.thickness_m * self.rest_area_m2,
+            law: self.law(),
+        })
+    }
+
     /// The two-phase law's constants.
     pub fn law(&self) -> Law<f64> {
         Law {
@@ -203,15 +215,9 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
     let h_a0 = rest.thickness_m * rest.rest_area_m2;
     let law = rest.law();
     match rest.mode {
-        StrainMode::Rosette { rest_inverse: d } => {
-            let r = rosette(
-                &RosetteRest {
-                    rest_inverse: [d[(0, 0)], d[(1, 0)], d[(0, 1)], d[(1, 1)]],
-                    thickness_area_m3: h_a0,
-                    law,
-                },
-                &x.map(|p| [p.x, p.y, p.z]),
-            );
+        StrainMode::Rosette { .. } => {
+            let rest = rest.rosette_rest().expect("a rosette triangle");
+            let r = rosette(&rest, &x.map(|p| [p.x, p.y, p.z]));
             TriangleResponse {
                 forces_n: r.forces_n.map(Vector3::from),
                 strain_along: r.strains[0],

@@ -17,7 +17,7 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Triangles the explicit step evaluates at once.
-pub const LANES: usize = 16;
+pub const LANES: usize = 8;
 
 /// The arithmetic the rosette kernel needs, lane by lane.
 pub trait Real:
@@ -84,53 +84,44 @@ impl Real for f64 {
     }
 }
 
-/// `[f(0), …, f(LANES − 1)]`, as a loop the compiler unrolls and vectorises (`array::from_fn`
-/// is not always inlined into the instruction-set variants, and then nothing is vectorised).
-#[inline(always)]
-pub(crate) fn lanewise(f: impl Fn(usize) -> f64) -> Lanes {
-    let mut values = [0.0; LANES];
-    for (l, value) in values.iter_mut().enumerate() {
-        *value = f(l);
-    }
-    Lanes(values)
+/// `Lanes([e(0), …, e(LANES − 1)])` for `lanewise!(|l| e(l))`: a loop the compiler unrolls and
+/// vectorises. Macros, not closures: a closure the inliner leaves out of the instruction-set
+/// variants leaves the kernel scalar around it (it once halved the step's speed).
+macro_rules! lanewise {
+    (|$l:ident| $e:expr) => {{
+        let mut values = [0.0; $crate::skin::lanes::LANES];
+        for $l in 0..$crate::skin::lanes::LANES {
+            values[$l] = $e;
+        }
+        $crate::skin::lanes::Lanes(values)
+    }};
 }
 
-/// `[f(0), f(1), f(2)]`.
-#[inline(always)]
-pub(crate) fn three<T>(f: impl Fn(usize) -> T) -> [T; 3] {
-    [f(0), f(1), f(2)]
+
+/// `[e(0), e(1), e(2)]` for `three!(|k| e(k))`.
+macro_rules! three {
+    (|$k:ident| $e:expr) => {
+        [
+            {
+                let $k = 0;
+                $e
+            },
+            {
+                let $k = 1;
+                $e
+            },
+            {
+                let $k = 2;
+                $e
+            },
+        ]
+    };
 }
+pub(crate) use three;
 
 /// [`LANES`] values, one per triangle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lanes(pub [f64; LANES]);
-
-impl Lanes {
-    #[inline(always)]
-    fn map(self, f: impl Fn(f64) -> f64) -> Lanes {
-        lanewise(|l| f(self.0[l]))
-    }
-    #[inline(always)]
-    fn zip(self, other: Lanes, f: impl Fn(f64, f64) -> f64) -> Lanes {
-        lanewise(|l| f(self.0[l], other.0[l]))
-    }
-    #[inline(always)]
-    fn select(
-        self,
-        bound: Lanes,
-        then: Lanes,
-        otherwise: Lanes,
-        test: impl Fn(f64, f64) -> bool,
-    ) -> Lanes {
-        lanewise(|l| {
-            if test(self.0[l], bound.0[l]) {
-                then.0[l]
-            } else {
-                otherwise.0[l]
-            }
-        })
-    }
-}
 
 macro_rules! lane_operator {
     ($trait:ident, $method:ident, $op:tt) => {
@@ -138,7 +129,7 @@ macro_rules! lane_operator {
             type Output = Lanes;
             #[inline(always)]
             fn $method(self, other: Lanes) -> Lanes {
-                self.zip(other, |a, b| a $op b)
+                lanewise!(|l| self.0[l] $op other.0[l])
             }
         }
     };
@@ -152,7 +143,7 @@ impl Neg for Lanes {
     type Output = Lanes;
     #[inline(always)]
     fn neg(self) -> Lanes {
-        self.map(|a| -a)
+        lanewise!(|l| -self.0[l])
     }
 }
 
@@ -163,27 +154,174 @@ impl Real for Lanes {
     }
     #[inline(always)]
     fn sqrt(self) -> Lanes {
-        self.map(f64::sqrt)
+        lanewise!(|l| self.0[l].sqrt())
     }
     #[inline(always)]
     fn abs(self) -> Lanes {
-        self.map(f64::abs)
+        lanewise!(|l| self.0[l].abs())
     }
     #[inline(always)]
     fn max(self, other: Lanes) -> Lanes {
-        self.zip(other, f64::max)
+        lanewise!(|l| self.0[l].max(other.0[l]))
     }
     #[inline(always)]
     fn if_le(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
-        self.select(bound, then, otherwise, |a, b| a <= b)
+        lanewise!(|l| if self.0[l] <= bound.0[l] {
+            then.0[l]
+        } else {
+            otherwise.0[l]
+        })
     }
     #[inline(always)]
     fn if_ge(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
-        self.select(bound, then, otherwise, |a, b| a >= b)
+        lanewise!(|l| if self.0[l] >= bound.0[l] {
+            then.0[l]
+        } else {
+            otherwise.0[l]
+        })
     }
     #[inline(always)]
     fn if_gt(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
-        self.select(bound, then, otherwise, |a, b| a > b)
+        lanewise!(|l| if self.0[l] > bound.0[l] {
+            then.0[l]
+        } else {
+            otherwise.0[l]
+        })
+    }
+}
+
+/// A [`Real`] of [`LANES`] lanes that loads from and stores to plain arrays: what the block
+/// loops are written in. [`Lanes`] everywhere; [`Zmm`] (AVX-512 registers, by explicit
+/// intrinsics, so that no inlining or vector-width choice of the compiler can leave the kernel
+/// scalar) in the AVX-512 variants.
+pub trait Wide: Real {
+    fn from_array(values: [f64; LANES]) -> Self;
+    fn to_array(self) -> [f64; LANES];
+}
+
+impl Wide for Lanes {
+    #[inline(always)]
+    fn from_array(values: [f64; LANES]) -> Lanes {
+        Lanes(values)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; LANES] {
+        self.0
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub use zmm::Zmm;
+
+#[cfg(target_arch = "x86_64")]
+mod zmm {
+    //! Every operation here is an AVX-512F instruction. A [`Zmm`] is only made in code that runs
+    //! after [`super::InstructionSet::available`] found AVX-512F (the `*_avx512` variants), which
+    //! is what each `unsafe` block below relies on.
+    use super::{Real, Wide, LANES};
+    use std::arch::x86_64::*;
+    use std::ops::{Add, Div, Mul, Neg, Sub};
+
+    /// Eight f64 in one AVX-512 register.
+    #[derive(Debug, Clone, Copy)]
+    pub struct Zmm(__m512d);
+
+    const _: () = assert!(LANES == 8, "a Zmm holds eight lanes");
+
+    macro_rules! zmm_operator {
+        ($trait:ident, $method:ident, $intrinsic:ident) => {
+            impl $trait for Zmm {
+                type Output = Zmm;
+                #[inline(always)]
+                fn $method(self, other: Zmm) -> Zmm {
+                    // SAFETY: AVX-512F is present wherever a Zmm exists (module docs).
+                    Zmm(unsafe { $intrinsic(self.0, other.0) })
+                }
+            }
+        };
+    }
+    zmm_operator!(Add, add, _mm512_add_pd);
+    zmm_operator!(Sub, sub, _mm512_sub_pd);
+    zmm_operator!(Mul, mul, _mm512_mul_pd);
+    zmm_operator!(Div, div, _mm512_div_pd);
+
+    impl Neg for Zmm {
+        type Output = Zmm;
+        #[inline(always)]
+        fn neg(self) -> Zmm {
+            // Flips the sign bit, as scalar negation does (also of 0 and NaN).
+            // SAFETY: as above.
+            Zmm(unsafe { _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(self.0), _mm512_set1_epi64(i64::MIN))) })
+        }
+    }
+
+    impl Zmm {
+        #[inline(always)]
+        fn blend(mask: __mmask8, then: Zmm, otherwise: Zmm) -> Zmm {
+            // SAFETY: as above.
+            Zmm(unsafe { _mm512_mask_blend_pd(mask, otherwise.0, then.0) })
+        }
+    }
+
+    impl Real for Zmm {
+        #[inline(always)]
+        fn splat(value: f64) -> Zmm {
+            // SAFETY: as above.
+            Zmm(unsafe { _mm512_set1_pd(value) })
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Zmm {
+            // SAFETY: as above.
+            Zmm(unsafe { _mm512_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Zmm {
+            // SAFETY: as above.
+            Zmm(unsafe { _mm512_abs_pd(self.0) })
+        }
+        #[inline(always)]
+        fn max(self, other: Zmm) -> Zmm {
+            // f64::max: a NaN loses. vmaxpd returns its second operand when either is NaN, so
+            // put `other` second and take `self` where `other` is NaN.
+            // SAFETY: as above.
+            unsafe {
+                let other_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(other.0, other.0);
+                Zmm::blend(other_nan, self, Zmm(_mm512_max_pd(self.0, other.0)))
+            }
+        }
+        #[inline(always)]
+        fn if_le(self, bound: Zmm, then: Zmm, otherwise: Zmm) -> Zmm {
+            // SAFETY: as above.
+            let mask = unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, bound.0) };
+            Zmm::blend(mask, then, otherwise)
+        }
+        #[inline(always)]
+        fn if_ge(self, bound: Zmm, then: Zmm, otherwise: Zmm) -> Zmm {
+            // SAFETY: as above.
+            let mask = unsafe { _mm512_cmp_pd_mask::<_CMP_GE_OQ>(self.0, bound.0) };
+            Zmm::blend(mask, then, otherwise)
+        }
+        #[inline(always)]
+        fn if_gt(self, bound: Zmm, then: Zmm, otherwise: Zmm) -> Zmm {
+            // SAFETY: as above.
+            let mask = unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, bound.0) };
+            Zmm::blend(mask, then, otherwise)
+        }
+    }
+
+    impl Wide for Zmm {
+        #[inline(always)]
+        fn from_array(values: [f64; LANES]) -> Zmm {
+            // SAFETY: as above; the array holds LANES = 8 f64.
+            Zmm(unsafe { _mm512_loadu_pd(values.as_ptr()) })
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; LANES] {
+            let mut values = [0.0; LANES];
+            // SAFETY: as above; the array holds 8 f64.
+            unsafe { _mm512_storeu_pd(values.as_mut_ptr(), self.0) };
+            values
+        }
     }
 }
 
@@ -228,15 +366,19 @@ pub fn symmetric_eigen<R: Real>(a: R, b: R, c: R) -> (R, R, [R; 2]) {
     let (l1, l2) = (mean + radius, mean - radius);
     // Of the two rows of A − λ₂I (both ∥ the eigenvector), the longer is the better conditioned.
     let first_row = (a - l2).abs().if_ge((c - l2).abs(), R::splat(1.0), R::splat(0.0));
-    let pick = |from_first: R, from_second: R| {
-        first_row.if_gt(R::splat(0.5), from_first, from_second)
-    };
-    let (x, y) = (pick(a - l2, b), pick(b, c - l2));
+    let x = first_row.if_gt(R::splat(0.5), a - l2, b);
+    let y = first_row.if_gt(R::splat(0.5), b, c - l2);
     let norm = (x * x + y * y).sqrt();
-    let round = |component: R, isotropic: f64| {
-        radius.if_le(R::splat(1e-300), R::splat(isotropic), component / norm)
-    };
-    (l1, l2, [round(x, 1.0), round(y, 0.0)])
+    // An isotropic strain has every direction principal: take x.
+    let isotropic = radius.if_le(R::splat(1e-300), R::splat(1.0), R::splat(0.0));
+    (
+        l1,
+        l2,
+        [
+            isotropic.if_gt(R::splat(0.5), R::splat(1.0), x / norm),
+            isotropic.if_gt(R::splat(0.5), R::splat(0.0), y / norm),
+        ],
+    )
 }
 
 /// Corner positions, m, one lane per triangle: `[corner][axis]`.
@@ -266,6 +408,12 @@ pub struct RosetteResponse<R> {
     pub collapsed: R,
 }
 
+/// `value` where the triangle is alive, `dead` where it collapsed.
+#[inline(always)]
+fn live<R: Real>(alive: R, value: R, dead: f64) -> R {
+    alive.if_gt(R::splat(0.5), value, R::splat(dead))
+}
+
 #[inline(always)]
 fn dot<R: Real>(a: [R; 3], b: [R; 3]) -> R {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -273,7 +421,7 @@ fn dot<R: Real>(a: [R; 3], b: [R; 3]) -> R {
 
 #[inline(always)]
 fn combine<R: Real>(a: [R; 3], wa: R, b: [R; 3], wb: R) -> [R; 3] {
-    three(|k| a[k] * wa + b[k] * wb)
+    three!(|k| a[k] * wa + b[k] * wb)
 }
 
 /// The rosette kernel (see [`super::kernel`]): F = [e₁ e₂]·D⁻¹, E = ½(FᵀF − I), the law on E's
@@ -281,8 +429,8 @@ fn combine<R: Real>(a: [R; 3], wa: R, b: [R; 3], wb: R) -> [R; 3] {
 #[inline(always)]
 pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteResponse<R> {
     let zero = R::splat(0.0);
-    let e1: [R; 3] = three(|k| x[1][k] - x[0][k]);
-    let e2: [R; 3] = three(|k| x[2][k] - x[0][k]);
+    let e1: [R; 3] = three!(|k| x[1][k] - x[0][k]);
+    let e2: [R; 3] = three!(|k| x[2][k] - x[0][k]);
     let normal = [
         e1[1] * e2[2] - e1[2] * e2[1],
         e1[2] * e2[0] - e1[0] * e2[2],
@@ -292,7 +440,6 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
     let threshold = R::splat(1e-36) * dot(e1, e1) * dot(e2, e2);
     // Not above the threshold (or NaN): collapsed.
     let alive = twice_area_sq.if_gt(threshold, R::splat(1.0), zero);
-    let live = |value: R, dead: f64| alive.if_gt(R::splat(0.5), value, R::splat(dead));
 
     let [d00, d10, d01, d11] = rest.rest_inverse;
     let fa = combine(e1, d00, e2, d10);
@@ -315,20 +462,20 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
     let pb = combine(fa, s12, fb, s22);
     let h_a0 = rest.thickness_area_m3;
     let (t1, t2) = (combine(pa, d00, pb, d01), combine(pa, d10, pb, d11));
-    let f1: [R; 3] = three(|k| live(-t1[k] * h_a0, 0.0));
-    let f2: [R; 3] = three(|k| live(-t2[k] * h_a0, 0.0));
-    let f0: [R; 3] = three(|k| live(-(f1[k] + f2[k]), 0.0));
+    let f1: [R; 3] = three!(|k| live(alive, -t1[k] * h_a0, 0.0));
+    let f2: [R; 3] = three!(|k| live(alive, -t2[k] * h_a0, 0.0));
+    let f0: [R; 3] = three!(|k| live(alive, -(f1[k] + f2[k]), 0.0));
     let knee = l1
         .abs()
         .max(l2.abs())
         .if_gt(law.transition_strain, one, zero);
     RosetteResponse {
         forces_n: [f0, f1, f2],
-        strains: [live(l1, 0.0), live(l2, 0.0)],
-        stress_pa: [live(s1, 0.0), live(s2, 0.0)],
-        stretch_across: live((one + R::splat(2.0) * l2).max(zero).sqrt(), 1.0),
-        stiffness_pa: live(law.tangent_pa(l1).max(law.tangent_pa(l2)), 0.0),
-        past_knee: live(knee, 0.0),
+        strains: [live(alive, l1, 0.0), live(alive, l2, 0.0)],
+        stress_pa: [live(alive, s1, 0.0), live(alive, s2, 0.0)],
+        stretch_across: live(alive, (one + R::splat(2.0) * l2).max(zero).sqrt(), 1.0),
+        stiffness_pa: live(alive, law.tangent_pa(l1).max(law.tangent_pa(l2)), 0.0),
+        past_knee: live(alive, knee, 0.0),
         collapsed: one - alive,
     }
 }
@@ -414,11 +561,15 @@ impl RosetteBlocks {
 pub enum InstructionSet {
     Avx512,
     Avx2,
+    /// [`Lanes`] compiled for the baseline target.
     Baseline,
+    /// One triangle and one vertex at a time, by the scalar kernel: the reference.
+    Scalar,
 }
 
 impl InstructionSet {
-    /// Every instruction set this processor can run, widest first (detected once).
+    /// Every instruction set this processor can run, widest first, then the scalar reference
+    /// (detected once).
     pub fn available() -> &'static [InstructionSet] {
         static AVAILABLE: std::sync::OnceLock<Vec<InstructionSet>> = std::sync::OnceLock::new();
         AVAILABLE.get_or_init(|| {
@@ -438,6 +589,7 @@ impl InstructionSet {
                 }
             }
             sets.push(InstructionSet::Baseline);
+            sets.push(InstructionSet::Scalar);
             sets
         })
     }
@@ -482,7 +634,7 @@ pub fn evaluate_rosette_blocks(
             // SAFETY: as above.
             unsafe { blocks_avx2(triangles, first_block, positions, forces, stretch_across) }
         }
-        _ => blocks(triangles, first_block, positions, forces, stretch_across),
+        _ => blocks::<Lanes>(triangles, first_block, positions, forces, stretch_across),
     }
 }
 
@@ -495,7 +647,7 @@ fn blocks_avx512(
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
-    blocks(triangles, first_block, positions, forces, stretch_across)
+    blocks::<Zmm>(triangles, first_block, positions, forces, stretch_across)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -507,11 +659,11 @@ fn blocks_avx2(
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
-    blocks(triangles, first_block, positions, forces, stretch_across)
+    blocks::<Lanes>(triangles, first_block, positions, forces, stretch_across)
 }
 
 #[inline(always)]
-fn blocks(
+fn blocks<W: Wide>(
     triangles: &RosetteBlocks,
     first_block: usize,
     positions: &[nalgebra::Vector3<f64>],
@@ -522,54 +674,54 @@ fn blocks(
         triangles.vertex_bound <= positions.len(),
         "a rosette triangle indexes past the positions"
     );
-    let mut stiffest = Lanes::splat(0.0);
-    let mut knee = Lanes::splat(0.0);
+    let mut stiffest = W::splat(0.0);
+    let mut knee = W::splat(0.0);
     for (i, out) in forces.chunks_exact_mut(BLOCK_VALUES).enumerate() {
         let base = (first_block + i) * LANES;
         // SAFETY: every index pushed raised `vertex_bound` above it (padding repeats pushed
         // indices), and vertex_bound ≤ positions.len() is asserted above.
         let x = unsafe {
             [
-                gather(&triangles.corner_vertices[0], base, positions),
-                gather(&triangles.corner_vertices[1], base, positions),
-                gather(&triangles.corner_vertices[2], base, positions),
+                gather::<W>(&triangles.corner_vertices[0], base, positions),
+                gather::<W>(&triangles.corner_vertices[1], base, positions),
+                gather::<W>(&triangles.corner_vertices[2], base, positions),
             ]
         };
         let rest = RosetteRest {
             rest_inverse: [
-                load(&triangles.rest_inverse[0], base),
-                load(&triangles.rest_inverse[1], base),
-                load(&triangles.rest_inverse[2], base),
-                load(&triangles.rest_inverse[3], base),
+                load::<W>(&triangles.rest_inverse[0], base),
+                load::<W>(&triangles.rest_inverse[1], base),
+                load::<W>(&triangles.rest_inverse[2], base),
+                load::<W>(&triangles.rest_inverse[3], base),
             ],
-            thickness_area_m3: load(&triangles.thickness_area_m3, base),
+            thickness_area_m3: load::<W>(&triangles.thickness_area_m3, base),
             law: Law {
-                e1_pa: load(&triangles.law[0], base),
-                e2_pa: load(&triangles.law[1], base),
-                transition_strain: load(&triangles.law[2], base),
-                compression_factor: load(&triangles.law[3], base),
+                e1_pa: load::<W>(&triangles.law[0], base),
+                e2_pa: load::<W>(&triangles.law[1], base),
+                transition_strain: load::<W>(&triangles.law[2], base),
+                compression_factor: load::<W>(&triangles.law[3], base),
             },
         };
         let r = rosette(&rest, &x);
         for (row, values) in out.chunks_exact_mut(LANES).enumerate() {
-            values.copy_from_slice(&r.forces_n[row / 3][row % 3].0);
+            values.copy_from_slice(&r.forces_n[row / 3][row % 3].to_array());
         }
         let from = i * LANES;
         let live = (triangles.count - base).min(LANES);
-        stretch_across[from..from + live].copy_from_slice(&r.stretch_across.0[..live]);
+        stretch_across[from..from + live].copy_from_slice(&r.stretch_across.to_array()[..live]);
         stiffest = stiffest.max(r.stiffness_pa);
         knee = knee.max(r.past_knee);
     }
     StepSummary {
-        stiffest_modulus_pa: stiffest.0.into_iter().fold(0.0, f64::max),
-        past_knee: knee.0.iter().any(|&k| k > 0.5),
+        stiffest_modulus_pa: stiffest.to_array().into_iter().fold(0.0, f64::max),
+        past_knee: knee.to_array().iter().any(|&k| k > 0.5),
     }
 }
 
 /// One block's values of a per-triangle quantity.
 #[inline(always)]
-fn load(values: &[f64], base: usize) -> Lanes {
-    Lanes(values[base..base + LANES].try_into().expect("a whole block"))
+pub(crate) fn load<W: Wide>(values: &[f64], base: usize) -> W {
+    W::from_array(values[base..base + LANES].try_into().expect("a whole block"))
 }
 
 /// One block's corner positions, by axis.
@@ -578,11 +730,11 @@ fn load(values: &[f64], base: usize) -> Lanes {
 /// Every vertex index in the block must be below `positions.len()` ([`blocks`] asserts that
 /// of all of them once, through `vertex_bound`).
 #[inline(always)]
-unsafe fn gather(
+unsafe fn gather<W: Wide>(
     vertices: &[u32],
     base: usize,
     positions: &[nalgebra::Vector3<f64>],
-) -> [Lanes; 3] {
+) -> [W; 3] {
     let vertices: &[u32; LANES] = vertices[base..base + LANES]
         .try_into()
         .expect("a whole block");
@@ -595,5 +747,9 @@ unsafe fn gather(
         axes[1][l] = p.y;
         axes[2][l] = p.z;
     }
-    axes.map(Lanes)
+    [
+        W::from_array(axes[0]),
+        W::from_array(axes[1]),
+        W::from_array(axes[2]),
+    ]
 }

@@ -34,7 +34,7 @@
 use super::advance::{advance_blocks, CornerRows, VertexInputs};
 use super::kernel::{respond, StrainMode, TriangleResponse, TriangleRest};
 use super::lanes::{
-    evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks, RosetteRest,
+    evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks,
     BLOCK_VALUES, LANES,
 };
 pub use super::lanes::StepSummary;
@@ -89,6 +89,8 @@ pub struct SkinModel {
     rosette_blocks: RosetteBlocks,
     /// The incidence in rows of [`LANES`] vertices, for the vertex pass.
     corner_rows: CornerRows,
+    /// What evaluates the step ([`InstructionSet::best`] unless set otherwise).
+    instruction_set: InstructionSet,
     /// `target_rest`, `target_root` and `tie_axis` by axis, for the vertex pass.
     spring_by_axis: [[Vec<f64>; 3]; 3],
     pub lumped_mass_kg: Vec<f64>,
@@ -464,17 +466,10 @@ impl SkinModel {
         let triangle_density = permuted(&triangle_density, &order);
         let mut rosette_blocks = RosetteBlocks::default();
         for (vertices, rest) in triangle_vertices.iter().zip(&triangle_rest) {
-            let StrainMode::Rosette { rest_inverse: d } = rest.mode else {
+            let Some(rosette) = rest.rosette_rest() else {
                 break;
             };
-            rosette_blocks.push(
-                *vertices,
-                RosetteRest {
-                    rest_inverse: [d[(0, 0)], d[(1, 0)], d[(0, 1)], d[(1, 1)]],
-                    thickness_area_m3: rest.thickness_m * rest.rest_area_m2,
-                    law: rest.law(),
-                },
-            );
+            rosette_blocks.push(*vertices, rosette);
         }
         rosette_blocks.finish();
         let rosette_count = rosette_blocks.count;
@@ -506,6 +501,7 @@ impl SkinModel {
             by_axis(&tie_axis),
         ];
         SkinModel {
+            instruction_set: InstructionSet::best(),
             spring_by_axis,
             soft_limit_slot,
             stiff_limit_slot,
@@ -538,6 +534,12 @@ impl SkinModel {
             damping_time_s,
             mass_model,
         }
+    }
+
+    /// Evaluates the step with `isa` from now on (one of [`InstructionSet::available`]; the
+    /// results are the same bits whichever, which `tests/lanes.rs` checks).
+    pub fn set_instruction_set(&mut self, isa: InstructionSet) {
+        self.instruction_set = isa;
     }
 
     pub fn vertex_count(&self) -> usize {
@@ -578,8 +580,37 @@ impl SkinModel {
             .forces_n
             .split_at_mut(self.rosette_blocks.blocks() * BLOCK_VALUES);
         let (rosette_stretch, other_stretch) = scratch.stretch_across.split_at_mut(rosettes);
-        let isa = InstructionSet::best();
+        let isa = self.instruction_set;
+        // Triangles `first_slot + i·CHUNK ..` one at a time, by the scalar kernel.
+        let one_by_one = |first_slot: usize| {
+            move |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
+                let mut summary = StepSummary::default();
+                for (k, s) in stretch.iter_mut().enumerate() {
+                    let slot = first_slot + i * CHUNK + k;
+                    let t = self.triangle_vertices[slot];
+                    let x = [
+                        positions[t[0] as usize],
+                        positions[t[1] as usize],
+                        positions[t[2] as usize],
+                    ];
+                    let response = respond(&self.triangle_rest[slot], &x);
+                    for (corner, f) in response.forces_n.iter().enumerate() {
+                        for axis in 0..3 {
+                            forces[force_index(k, corner, axis)] = f[axis];
+                        }
+                    }
+                    *s = response.stretch_across;
+                    summary.stiffest_modulus_pa =
+                        summary.stiffest_modulus_pa.max(response.stiffness_pa);
+                    summary.past_knee |= response.past_knee;
+                }
+                summary
+            }
+        };
         let rosette_chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
+            if isa == InstructionSet::Scalar {
+                return one_by_one(0)((i, (forces, stretch)));
+            }
             evaluate_rosette_blocks(
                 isa,
                 &self.rosette_blocks,
@@ -589,29 +620,7 @@ impl SkinModel {
                 stretch,
             )
         };
-        let other_chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
-            let mut summary = StepSummary::default();
-            for (k, s) in stretch.iter_mut().enumerate() {
-                let slot = rosettes + i * CHUNK + k;
-                let t = self.triangle_vertices[slot];
-                let x = [
-                    positions[t[0] as usize],
-                    positions[t[1] as usize],
-                    positions[t[2] as usize],
-                ];
-                let response = respond(&self.triangle_rest[slot], &x);
-                for (corner, f) in response.forces_n.iter().enumerate() {
-                    for axis in 0..3 {
-                        forces[force_index(k, corner, axis)] = f[axis];
-                    }
-                }
-                *s = response.stretch_across;
-                summary.stiffest_modulus_pa =
-                    summary.stiffest_modulus_pa.max(response.stiffness_pa);
-                summary.past_knee |= response.past_knee;
-            }
-            summary
-        };
+        let other_chunk = one_by_one(rosettes);
         // Max and logical or are exact and order-free, so reducing in any order is deterministic
         // (and allocates nothing per step).
         let combine = |a: StepSummary, b: StepSummary| StepSummary {
@@ -813,8 +822,12 @@ impl SkinModel {
             contractions,
             dt_s,
         };
-        let isa = InstructionSet::best();
-        let in_lanes = self.corner_rows.blocks() * LANES;
+        let isa = self.instruction_set;
+        let in_lanes = if isa == InstructionSet::Scalar {
+            0
+        } else {
+            self.corner_rows.blocks() * LANES
+        };
         let (x_lanes, x_tail) = state.positions_m.split_at_mut(in_lanes);
         let (v_lanes, v_tail) = state.velocities_m_s.split_at_mut(in_lanes);
         let blocks = |(i, (x, v)): (usize, (&mut [Vector3<f64>], &mut [Vector3<f64>]))| {
