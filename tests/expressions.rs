@@ -491,6 +491,89 @@ impl<'a> CheckedRun<'a> {
     }
 }
 
+/// The explicit step gives the same bits with every instruction set this processor has, the
+/// scalar kernel (one triangle and one vertex at a time) being the reference: 300 steps of the
+/// smile on the canonical face at level 1 — rosette and principal triangles, muscle ties and
+/// anchors, an active region — with lumped and with the paper's masses.
+#[test]
+fn every_instruction_set_steps_the_face_to_the_same_bits() {
+    use skinage::skin::lanes::InstructionSet;
+    let dir = tempfile::tempdir().unwrap();
+    let (scene, products, _, peaks) = quick_smile_model(dir.path(), 1, 250e-6);
+    let muscles = products.muscles.as_ref().unwrap();
+    let active = skinage::skin::active_vertices(
+        &products.face.vertex_positions_m,
+        &muscles.ties,
+        &peaks,
+        0.025,
+    );
+    for mass_model in [
+        skinage::skin::MassModel::Lumped,
+        skinage::skin::MassModel::Paper,
+    ] {
+        let mut model = skinage::skin::SkinModel::new(
+            &products.face,
+            &products.anatomy.as_ref().unwrap().vertex_regions,
+            muscles,
+            &scene.materials,
+            skinage::skin::ModelOptions {
+                strain_model: skinage::skin::StrainModel::Paper,
+                mass_model,
+                min_step_s: 250e-6,
+            },
+            Some(&active),
+        );
+        let principal = model
+            .triangle_rest
+            .iter()
+            .filter(|r| matches!(r.mode, skinage::skin::StrainMode::Principal { .. }))
+            .count();
+        assert!(principal > 0 && principal < model.triangle_rest.len());
+        let mut runs = Vec::new();
+        for &isa in InstructionSet::available() {
+            model.set_instruction_set(isa);
+            let mut state = model.rest_state();
+            let mut scratch = model.scratch();
+            let mut summary = model.respond_into(&state.positions_m, &mut scratch);
+            for step in 0..300 {
+                let c = (step as f64 / 100.0).min(1.0);
+                let contractions: Vec<f64> = peaks.iter().map(|p| p * c).collect();
+                let dt = model.stable_step_s(summary.stiffest_modulus_pa);
+                summary = model.step(&mut state, &mut scratch, &contractions, dt);
+            }
+            runs.push((isa, state, scratch.stretch_across.clone(), summary));
+        }
+        let bits = |v: &[nalgebra::Vector3<f64>]| -> Vec<u64> {
+            v.iter()
+                .flat_map(|p| p.iter().map(|x| x.to_bits()))
+                .collect()
+        };
+        let (reference_isa, reference, reference_stretch, reference_summary) = runs.last().unwrap();
+        assert_eq!(*reference_isa, InstructionSet::Scalar);
+        let moved = rms_distance(&reference.positions_m, &model.rest_positions_m);
+        assert!(moved > 1e-6, "the face moved: {moved} m RMS");
+        for (isa, state, stretch, summary) in &runs {
+            assert_eq!(
+                bits(&state.positions_m),
+                bits(&reference.positions_m),
+                "{isa:?}, {mass_model:?}: positions"
+            );
+            assert_eq!(
+                bits(&state.velocities_m_s),
+                bits(&reference.velocities_m_s),
+                "{isa:?}, {mass_model:?}: velocities"
+            );
+            let stretch_bits = |s: &[f64]| s.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                stretch_bits(stretch),
+                stretch_bits(reference_stretch),
+                "{isa:?}"
+            );
+            assert_eq!(summary, reference_summary, "{isa:?}");
+        }
+    }
+}
+
 #[test]
 fn a_triangle_inverted_mid_run_settles_or_stops_naming_the_fold() {
     let dir = tempfile::tempdir().unwrap();

@@ -38,7 +38,11 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
         let rest = [
             Vector3::new(0.0, 0.0, 0.0),
             Vector3::new(1e-3 + stream.around(3e-4), stream.around(3e-4), 0.0),
-            Vector3::new(stream.around(3e-4), 1e-3 + stream.around(3e-4), stream.around(1e-4)),
+            Vector3::new(
+                stream.around(3e-4),
+                1e-3 + stream.around(3e-4),
+                stream.around(1e-4),
+            ),
         ];
         let Some(triangle) = TriangleRest::new(rest, &material, None) else {
             continue;

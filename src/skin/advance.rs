@@ -40,9 +40,8 @@ impl CornerRows {
             };
             let depth = (0..LANES).map(|l| corners(l).len()).max().unwrap_or(0);
             for row in 0..depth {
-                rows.starts.extend(
-                    (0..LANES).map(|l| corners(l).get(row).copied().unwrap_or(zero_start)),
-                );
+                rows.starts
+                    .extend((0..LANES).map(|l| corners(l).get(row).copied().unwrap_or(zero_start)));
             }
             rows.row_offsets
                 .push(rows.row_offsets.last().copied().unwrap_or(0) + depth as u32);
@@ -144,7 +143,8 @@ fn advance<W: Wide>(
         let block = first_block + i;
         let j0 = block * LANES;
         let mut internal = [zero; 3];
-        let rows = inputs.rows.row_offsets[block] as usize..inputs.rows.row_offsets[block + 1] as usize;
+        let rows =
+            inputs.rows.row_offsets[block] as usize..inputs.rows.row_offsets[block + 1] as usize;
         for row in rows {
             let starts: &[u32; LANES] = inputs.rows.starts[row * LANES..(row + 1) * LANES]
                 .try_into()

@@ -244,7 +244,10 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
             // Below the crush floor the energy continues as its tangent parabola at the floor:
             // forces stay finite and grow linearly instead of as 1/λ³.
             let evaluated = stretch.max(CRUSH_STRETCH);
-            let (sa, sb) = (law.stress_pa(evaluated - 1.0), law.stress_pa(1.0 / evaluated - 1.0));
+            let (sa, sb) = (
+                law.stress_pa(evaluated - 1.0),
+                law.stress_pa(1.0 / evaluated - 1.0),
+            );
             // dW/dλ per unit rest volume: w′(εx) − w′(εy)/λ².
             let mut dw = sa - sb / (evaluated * evaluated);
             if stretch < CRUSH_STRETCH {
@@ -272,7 +275,8 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
                 strain_across: across,
                 stretch_across: 1.0 / stretch,
                 stress_pa: [sa, sb],
-                stiffness_pa: law.tangent_pa(along)
+                stiffness_pa: law
+                    .tangent_pa(along)
                     .max(law.tangent_pa(1.0 / evaluated - 1.0) / (evaluated * evaluated)),
                 past_knee: along.abs().max(across.abs()) > rest.transition_strain,
                 collapsed: false,

@@ -97,7 +97,6 @@ macro_rules! lanewise {
     }};
 }
 
-
 /// `[e(0), e(1), e(2)]` for `three!(|k| e(k))`.
 macro_rules! three {
     (|$k:ident| $e:expr) => {
@@ -251,7 +250,12 @@ mod zmm {
         fn neg(self) -> Zmm {
             // Flips the sign bit, as scalar negation does (also of 0 and NaN).
             // SAFETY: as above.
-            Zmm(unsafe { _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(self.0), _mm512_set1_epi64(i64::MIN))) })
+            Zmm(unsafe {
+                _mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MIN),
+                ))
+            })
         }
     }
 
@@ -342,8 +346,7 @@ impl<R: Real> Law<R> {
         let stress = magnitude.if_le(
             self.transition_strain,
             self.e1_pa * magnitude,
-            self.e1_pa * self.transition_strain
-                + self.e2_pa * (magnitude - self.transition_strain),
+            self.e1_pa * self.transition_strain + self.e2_pa * (magnitude - self.transition_strain),
         );
         strain.if_ge(R::splat(0.0), stress, -stress * self.compression_factor)
     }
@@ -365,7 +368,9 @@ pub fn symmetric_eigen<R: Real>(a: R, b: R, c: R) -> (R, R, [R; 2]) {
     let radius = (R::splat(0.25) * (a - c) * (a - c) + b * b).sqrt();
     let (l1, l2) = (mean + radius, mean - radius);
     // Of the two rows of A − λ₂I (both ∥ the eigenvector), the longer is the better conditioned.
-    let first_row = (a - l2).abs().if_ge((c - l2).abs(), R::splat(1.0), R::splat(0.0));
+    let first_row = (a - l2)
+        .abs()
+        .if_ge((c - l2).abs(), R::splat(1.0), R::splat(0.0));
     let x = first_row.if_gt(R::splat(0.5), a - l2, b);
     let y = first_row.if_gt(R::splat(0.5), b, c - l2);
     let norm = (x * x + y * y).sqrt();
@@ -553,7 +558,6 @@ impl RosetteBlocks {
     pub fn blocks(&self) -> usize {
         self.count.div_ceil(LANES)
     }
-
 }
 
 /// The widest instruction set the lane kernel was compiled for that this processor has.
@@ -721,7 +725,11 @@ fn blocks<W: Wide>(
 /// One block's values of a per-triangle quantity.
 #[inline(always)]
 pub(crate) fn load<W: Wide>(values: &[f64], base: usize) -> W {
-    W::from_array(values[base..base + LANES].try_into().expect("a whole block"))
+    W::from_array(
+        values[base..base + LANES]
+            .try_into()
+            .expect("a whole block"),
+    )
 }
 
 /// One block's corner positions, by axis.

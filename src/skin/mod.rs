@@ -22,9 +22,7 @@ pub mod material;
 pub mod model;
 
 pub use expressions::{load_library, parse_library, Expression, ExpressionError};
-pub use kernel::{
-    bulge_height_m, respond, StrainMode, TriangleResponse, TriangleRest,
-};
+pub use kernel::{bulge_height_m, respond, StrainMode, TriangleResponse, TriangleRest};
 pub use lanes::symmetric_eigen;
 pub use material::{Material, MaterialOverride, MaterialTable};
 pub use model::{

@@ -33,11 +33,10 @@
 
 use super::advance::{advance_blocks, CornerRows, VertexInputs};
 use super::kernel::{respond, StrainMode, TriangleResponse, TriangleRest};
-use super::lanes::{
-    evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks,
-    BLOCK_VALUES, LANES,
-};
 pub use super::lanes::StepSummary;
+use super::lanes::{
+    evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks, BLOCK_VALUES, LANES,
+};
 use super::material::MaterialTable;
 use crate::anatomy::Region;
 use crate::mesh::{FaceMesh, TriangleId};
@@ -441,7 +440,8 @@ impl SkinModel {
         // Slots are renumbered: the rosette triangles first, then the others, each in mesh
         // order, so that the rosette ones run in lane blocks. Everything above summed in mesh
         // order, and the incidence keeps it, so no sum changes.
-        let is_rosette = |slot: &usize| matches!(triangle_rest[*slot].mode, StrainMode::Rosette { .. });
+        let is_rosette =
+            |slot: &usize| matches!(triangle_rest[*slot].mode, StrainMode::Rosette { .. });
         let order: Vec<usize> = (0..triangle_rest.len())
             .filter(is_rosette)
             .chain((0..triangle_rest.len()).filter(|s| !is_rosette(s)))
@@ -483,7 +483,10 @@ impl SkinModel {
                 } else {
                     slot - rosette_count + rosette_positions
                 };
-                (slot as u32, force_index(position, corner as usize, 0) as u32)
+                (
+                    slot as u32,
+                    force_index(position, corner as usize, 0) as u32,
+                )
             })
             .unzip();
         let others = triangle_rest.len() - rosette_count;
@@ -895,7 +898,8 @@ impl SkinModel {
     pub fn stiffness_estimate_n_per_m(&self) -> Vec<f64> {
         let mut k = self.spring_stiffness_n_per_m.clone();
         for (j, k) in k.iter_mut().enumerate() {
-            let corners = self.incidence_offsets[j] as usize..self.incidence_offsets[j + 1] as usize;
+            let corners =
+                self.incidence_offsets[j] as usize..self.incidence_offsets[j + 1] as usize;
             for &slot in &self.incidence_slot[corners] {
                 let rest = &self.triangle_rest[slot as usize];
                 *k += rest.e1_pa * rest.thickness_m * rest.rest_area_m2
