@@ -69,6 +69,9 @@ pub struct ModelOptions {
     pub min_step_s: f64,
 }
 
+/// A chunk of vertices' positions and velocities, as the vertex pass hands them out.
+type VertexChunk<'a> = (&'a mut [Vector3<f64>], &'a mut [Vector3<f64>]);
+
 /// The simulated skin: everything prepared at rest.
 pub struct SkinModel {
     pub rest_positions_m: Vec<Vector3<f64>>,
@@ -833,7 +836,7 @@ impl SkinModel {
         };
         let (x_lanes, x_tail) = state.positions_m.split_at_mut(in_lanes);
         let (v_lanes, v_tail) = state.velocities_m_s.split_at_mut(in_lanes);
-        let blocks = |(i, (x, v)): (usize, (&mut [Vector3<f64>], &mut [Vector3<f64>]))| {
+        let blocks = |(i, (x, v)): (usize, VertexChunk<'_>)| {
             advance_blocks(isa, &inputs, i * (CHUNK / LANES), x, v)
         };
         if self.vertex_count() >= PARALLEL_FROM / 2 {
