@@ -7,6 +7,15 @@
 //! slots in that fixed order — the result does not depend on the thread count — and moves. No
 //! allocation happens per step.
 //!
+//! **Layout for speed, bits unchanged.** Slots hold the rosette triangles first, then the
+//! principal ones, each in mesh order; the incidence keeps mesh order, so every per-vertex sum
+//! adds the same terms in the same order as a mesh-ordered loop would. The rosette triangles are
+//! evaluated [`LANES`] at a time ([`super::lanes`]) and the vertices likewise
+//! ([`super::advance`]), by the widest instruction set the processor has; each lane does the
+//! scalar kernel's operations, so the results are the scalar reference's bits
+//! ([`InstructionSet::Scalar`], which [`SkinModel::set_instruction_set`] selects; the tests
+//! compare every set against it). The principal triangles are evaluated one at a time.
+//!
 //! **Motion.** a = a_int + a_ext + a_visco. With [`MassModel::Paper`] (§3.2 as printed, with the
 //! constants its units need): a_int = F_int / (ρ·h·w·L_j), L_j the summed rest length of the
 //! edges at vertex j and w = (√3/12)·(mean edge length at j), the strip width for which an
