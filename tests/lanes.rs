@@ -67,10 +67,16 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
         positions.extend(moved);
         rests.push(triangle);
     }
+    // Triangles 16..24 (a whole block) have no wrinkle line, the rest mostly do.
+    let has_line = |t: usize| !(16..24).contains(&t) && t % 5 != 0;
     let mut blocks = RosetteBlocks::default();
     for (t, triangle) in rests.iter().enumerate() {
         let v = 3 * t as u32;
-        blocks.push([v, v + 1, v + 2], triangle.rosette_rest().unwrap());
+        blocks.push(
+            [v, v + 1, v + 2],
+            triangle.rosette_rest().unwrap(),
+            has_line(t),
+        );
     }
     blocks.finish();
     let lane_sets: Vec<InstructionSet> = InstructionSet::available()
@@ -81,7 +87,7 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
     assert!(lane_sets.contains(&InstructionSet::Baseline));
     for isa in lane_sets {
         let mut forces = vec![0.0; blocks.blocks() * 9 * skinage::skin::lanes::LANES];
-        let mut stretch = vec![0.0; rests.len()];
+        let mut stretch = vec![1.0; rests.len()];
         let summary =
             evaluate_rosette_blocks(isa, &blocks, 0, &positions, &mut forces, &mut stretch);
         let mut stiffest = 0.0f64;
@@ -98,9 +104,14 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
                     );
                 }
             }
+            let wanted = if has_line(t) {
+                scalar.stretch_across
+            } else {
+                1.0
+            };
             assert_eq!(
                 stretch[t].to_bits(),
-                scalar.stretch_across.to_bits(),
+                wanted.to_bits(),
                 "{isa:?}: triangle {t}"
             );
             stiffest = stiffest.max(scalar.stiffness_pa);

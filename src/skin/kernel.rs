@@ -34,7 +34,7 @@
 //! the same strains and stresses, conserves energy and settles.) The three forces sum to zero.
 //! Units: metres, pascals, newtons.
 
-use super::lanes::{rosette, Law, RosetteRest};
+use super::lanes::{rosette, rosette_stretch_across, Law, RosetteRest};
 use super::material::Material;
 use nalgebra::{Matrix2, Vector2, Vector3};
 
@@ -222,7 +222,7 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
                 forces_n: r.forces_n.map(Vector3::from),
                 strain_along: r.strains[0],
                 strain_across: r.strains[1],
-                stretch_across: r.stretch_across,
+                stretch_across: rosette_stretch_across(r.strains[1]),
                 stress_pa: r.stress_pa,
                 stiffness_pa: r.stiffness_pa,
                 past_knee: r.past_knee > 0.5,

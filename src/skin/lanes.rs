@@ -397,6 +397,16 @@ pub struct RosetteRest<R> {
     pub law: Law<R>,
 }
 
+/// The stretch ratio across the wrinkle line of a rosette triangle whose smaller principal
+/// Green strain is `strain_across`: √(1 + 2E₂) (1 for a collapsed triangle, whose strains
+/// read 0). Apart from the kernel, since only triangles with a wrinkle line need it.
+#[inline(always)]
+pub fn rosette_stretch_across<R: Real>(strain_across: R) -> R {
+    (R::splat(1.0) + R::splat(2.0) * strain_across)
+        .max(R::splat(0.0))
+        .sqrt()
+}
+
 /// What the rosette kernel returns, lane by lane.
 #[derive(Debug, Clone, Copy)]
 pub struct RosetteResponse<R> {
@@ -405,7 +415,6 @@ pub struct RosetteResponse<R> {
     /// Principal Green strains, larger first.
     pub strains: [R; 2],
     pub stress_pa: [R; 2],
-    pub stretch_across: R,
     pub stiffness_pa: R,
     /// 1 past the knee, 0 before it.
     pub past_knee: R,
@@ -478,7 +487,6 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
         forces_n: [f0, f1, f2],
         strains: [live(alive, l1, 0.0), live(alive, l2, 0.0)],
         stress_pa: [live(alive, s1, 0.0), live(alive, s2, 0.0)],
-        stretch_across: live(alive, (one + R::splat(2.0) * l2).max(zero).sqrt(), 1.0),
         stiffness_pa: live(alive, law.tangent_pa(l1).max(law.tangent_pa(l2)), 0.0),
         past_knee: live(alive, knee, 0.0),
         collapsed: one - alive,
@@ -493,6 +501,10 @@ pub struct RosetteBlocks {
     /// Triangles held (before padding).
     pub count: usize,
     corner_vertices: [Vec<u32>; 3],
+    /// 1 for a triangle with a wrinkle line (whose stretch across it is wanted), else 0.
+    wrinkle_line: Vec<f64>,
+    /// Whether any triangle of block b has a wrinkle line.
+    block_has_line: Vec<bool>,
     rest_inverse: [Vec<f64>; 4],
     thickness_area_m3: Vec<f64>,
     law: [Vec<f64>; 4],
@@ -513,7 +525,8 @@ pub fn force_index(position: usize, corner: usize, axis: usize) -> usize {
 impl RosetteBlocks {
     /// Adds a triangle with corners `vertices`; `vertices` must index the positions every later
     /// evaluation is given.
-    pub fn push(&mut self, vertices: [u32; 3], rest: RosetteRest<f64>) {
+    pub fn push(&mut self, vertices: [u32; 3], rest: RosetteRest<f64>, wrinkle_line: bool) {
+        self.wrinkle_line.push(if wrinkle_line { 1.0 } else { 0.0 });
         for (k, v) in vertices.into_iter().enumerate() {
             self.corner_vertices[k].push(v);
             self.vertex_bound = self.vertex_bound.max(v as usize + 1);
@@ -548,6 +561,12 @@ impl RosetteBlocks {
         self.rest_inverse.iter_mut().for_each(pad);
         self.law.iter_mut().for_each(pad);
         pad(&mut self.thickness_area_m3);
+        pad(&mut self.wrinkle_line);
+        self.block_has_line = self
+            .wrinkle_line
+            .chunks(LANES)
+            .map(|block| block.iter().any(|&line| line > 0.5))
+            .collect();
         for v in &mut self.corner_vertices {
             if let Some(&last) = v.last() {
                 v.resize(padded, last);
@@ -615,7 +634,9 @@ pub struct StepSummary {
 /// Evaluates blocks `first_block..first_block + forces.len() / BLOCK_VALUES` of `triangles` at
 /// `positions`: their forces into `forces` (block layout, see [`force_index`]) and their
 /// stretch across the wrinkle line into `stretch_across` (one per triangle, from triangle
-/// `first_block·LANES`, padding left out).
+/// `first_block·LANES`, padding left out) — for the triangles with a wrinkle line; the others'
+/// entries are left as they are (1 in a [`super::model::Scratch`]), and blocks without a line
+/// skip the square root.
 ///
 /// # Panics
 /// If `positions` is shorter than a vertex index the triangles use.
@@ -710,9 +731,17 @@ fn blocks<W: Wide>(
         for (row, values) in out.chunks_exact_mut(LANES).enumerate() {
             values.copy_from_slice(&r.forces_n[row / 3][row % 3].to_array());
         }
-        let from = i * LANES;
-        let live = (triangles.count - base).min(LANES);
-        stretch_across[from..from + live].copy_from_slice(&r.stretch_across.to_array()[..live]);
+        if triangles.block_has_line[first_block + i] {
+            let line = load::<W>(&triangles.wrinkle_line, base);
+            let stretch = line.if_gt(
+                W::splat(0.5),
+                rosette_stretch_across(r.strains[1]),
+                W::splat(1.0),
+            );
+            let from = i * LANES;
+            let live = (triangles.count - base).min(LANES);
+            stretch_across[from..from + live].copy_from_slice(&stretch.to_array()[..live]);
+        }
         stiffest = stiffest.max(r.stiffness_pa);
         knee = knee.max(r.past_knee);
     }

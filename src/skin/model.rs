@@ -213,7 +213,8 @@ pub struct Scratch {
     /// these are kept per step: the full responses are formed per recorded frame by
     /// [`SkinModel::responses`].
     forces_n: Vec<f64>,
-    /// Each triangle's stretch ratio across its wrinkle line (what the bulge height uses).
+    /// Each triangle's stretch ratio across its wrinkle line (what the bulge height uses); 1,
+    /// and not evaluated, where a triangle has no wrinkle line (and so no band to bulge).
     pub stretch_across: Vec<f64>,
     /// e^(−Δt/τ_j) for the step `damping_step_s` it was computed for.
     damping_factor: Vec<f64>,
@@ -477,11 +478,15 @@ impl SkinModel {
         let triangle_band_m = permuted(&triangle_band_m, &order);
         let triangle_density = permuted(&triangle_density, &order);
         let mut rosette_blocks = RosetteBlocks::default();
-        for (vertices, rest) in triangle_vertices.iter().zip(&triangle_rest) {
+        for ((vertices, rest), band) in triangle_vertices
+            .iter()
+            .zip(&triangle_rest)
+            .zip(&triangle_band_m)
+        {
             let Some(rosette) = rest.rosette_rest() else {
                 break;
             };
-            rosette_blocks.push(*vertices, rosette);
+            rosette_blocks.push(*vertices, rosette, *band > 0.0);
         }
         rosette_blocks.finish();
         let rosette_count = rosette_blocks.count;
@@ -614,7 +619,9 @@ impl SkinModel {
                             forces[force_index(k, corner, axis)] = f[axis];
                         }
                     }
-                    *s = response.stretch_across;
+                    if self.triangle_band_m[slot] > 0.0 {
+                        *s = response.stretch_across;
+                    }
                     summary.stiffest_modulus_pa =
                         summary.stiffest_modulus_pa.max(response.stiffness_pa);
                     summary.past_knee |= response.past_knee;
