@@ -34,7 +34,7 @@
 //! the same strains and stresses, conserves energy and settles.) The three forces sum to zero.
 //! Units: metres, pascals, newtons.
 
-use super::lanes::{rosette, rosette_stretch_across, Law, RosetteRest};
+use super::lanes::{principal, rosette, rosette_stretch_across, Law, PrincipalRest, RosetteRest};
 use super::material::Material;
 use nalgebra::{Matrix2, Vector2, Vector3};
 
@@ -88,12 +88,7 @@ pub struct TriangleResponse {
     pub collapsed: bool,
 }
 
-/// The principal measure's floor on the stretch along the wrinkle segment. Incompressibility at
-/// constant thickness gives the stretch across as 1/λ, so the energy grows as 1/λ and its forces
-/// as 1/λ³ when the segment is crushed (a triangle folded over by its neighbours), without bound.
-/// Below a stretch of ½ — 100 % strain across, far past any knee and any expression — the energy
-/// continues as its tangent parabola (C¹; `tests/skin.rs` checks the force by hand arithmetic).
-pub const CRUSH_STRETCH: f64 = 0.5;
+pub use super::lanes::CRUSH_STRETCH;
 
 impl TriangleRest {
     /// The rest data the lane kernel reads, for a rosette triangle (None for a principal one).
@@ -103,6 +98,23 @@ impl TriangleRest {
         };
         Some(RosetteRest {
             rest_inverse: [d[(0, 0)], d[(1, 0)], d[(0, 1)], d[(1, 1)]],
+            thickness_area_m3: self.thickness_m * self.rest_area_m2,
+            law: self.law(),
+        })
+    }
+
+    /// The rest data the principal kernel reads (None for a rosette triangle).
+    pub fn principal_rest(&self) -> Option<PrincipalRest<f64>> {
+        let StrainMode::Principal {
+            ends,
+            rest_segment_m,
+        } = self.mode
+        else {
+            return None;
+        };
+        Some(PrincipalRest {
+            ends: ends.map(|(k, r)| [k as f64, r]),
+            rest_segment_m,
             thickness_area_m3: self.thickness_m * self.rest_area_m2,
             law: self.law(),
         })
@@ -212,8 +224,6 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
             ..Default::default()
         };
     }
-    let h_a0 = rest.thickness_m * rest.rest_area_m2;
-    let law = rest.law();
     match rest.mode {
         StrainMode::Rosette { .. } => {
             let rest = rest.rosette_rest().expect("a rosette triangle");
@@ -229,56 +239,17 @@ pub fn respond(rest: &TriangleRest, x: &[Vector3<f64>; 3]) -> TriangleResponse {
                 collapsed: false,
             }
         }
-        StrainMode::Principal {
-            ends,
-            rest_segment_m,
-        } => {
-            let point = |(k, r): (u8, f64)| {
-                let k = k as usize;
-                x[k] + (x[(k + 1) % 3] - x[k]) * r
-            };
-            let segment = point(ends[1]) - point(ends[0]);
-            let length = segment.norm();
-            let stretch = (length / rest_segment_m).max(1e-9);
-            let (along, across) = (stretch - 1.0, 1.0 / stretch - 1.0);
-            // Below the crush floor the energy continues as its tangent parabola at the floor:
-            // forces stay finite and grow linearly instead of as 1/λ³.
-            let evaluated = stretch.max(CRUSH_STRETCH);
-            let (sa, sb) = (
-                law.stress_pa(evaluated - 1.0),
-                law.stress_pa(1.0 / evaluated - 1.0),
-            );
-            // dW/dλ per unit rest volume: w′(εx) − w′(εy)/λ².
-            let mut dw = sa - sb / (evaluated * evaluated);
-            if stretch < CRUSH_STRETCH {
-                let curvature = law.tangent_pa(evaluated - 1.0)
-                    + law.tangent_pa(1.0 / evaluated - 1.0) / evaluated.powi(4)
-                    + 2.0 * sb / evaluated.powi(3);
-                dw += curvature * (stretch - evaluated);
-            }
-            let unit = if length > 0.0 {
-                segment / length
-            } else {
-                e1 / e1.norm()
-            };
-            let pull = unit * (h_a0 * dw / rest_segment_m);
-            let mut forces_n = [Vector3::zeros(); 3];
-            // The end Q′ (ends[1]) is pulled back by −pull, P′ (ends[0]) by +pull.
-            for (end, sign) in [(ends[0], 1.0), (ends[1], -1.0)] {
-                let k = end.0 as usize;
-                forces_n[k] += pull * (sign * (1.0 - end.1));
-                forces_n[(k + 1) % 3] += pull * (sign * end.1);
-            }
+        StrainMode::Principal { .. } => {
+            let rest = rest.principal_rest().expect("a principal triangle");
+            let r = principal(&rest, &x.map(|p| [p.x, p.y, p.z]));
             TriangleResponse {
-                forces_n,
-                strain_along: along,
-                strain_across: across,
-                stretch_across: 1.0 / stretch,
-                stress_pa: [sa, sb],
-                stiffness_pa: law
-                    .tangent_pa(along)
-                    .max(law.tangent_pa(1.0 / evaluated - 1.0) / (evaluated * evaluated)),
-                past_knee: along.abs().max(across.abs()) > rest.transition_strain,
+                forces_n: r.forces_n.map(Vector3::from),
+                strain_along: r.strains[0],
+                strain_across: r.strains[1],
+                stretch_across: r.stretch_across,
+                stress_pa: r.stress_pa,
+                stiffness_pa: r.stiffness_pa,
+                past_knee: r.past_knee > 0.5,
                 collapsed: false,
             }
         }
