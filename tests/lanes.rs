@@ -4,7 +4,10 @@
 mod common;
 
 use nalgebra::Vector3;
-use skinage::skin::lanes::{evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks};
+use skinage::skin::lanes::{
+    evaluate_blocks, force_index, BlockKernel, InstructionSet, PrincipalKernel, RosetteKernel,
+    TriangleBlocks,
+};
 use skinage::skin::{respond, Material, TriangleRest};
 
 /// A deterministic stream of numbers in [0, 1) (a 64-bit LCG; the test needs variety, not
@@ -25,7 +28,19 @@ impl Stream {
 }
 
 #[test]
-fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
+fn rosette_lanes_match_the_scalar_kernel_bit_for_bit() {
+    lanes_match_the_scalar_kernel::<RosetteKernel>(false);
+}
+
+#[test]
+fn principal_lanes_match_the_scalar_kernel_bit_for_bit() {
+    lanes_match_the_scalar_kernel::<PrincipalKernel>(true);
+}
+
+/// Random triangles of kind `K` (a principal direction when `principal`), moved through
+/// compression, tension past the knee, rotation and the hard cases, evaluated in lanes by every
+/// instruction set and one by one by [`respond`].
+fn lanes_match_the_scalar_kernel<K: BlockKernel>(principal: bool) {
     let mut stream = Stream(7);
     let material = Material {
         compression_factor: 0.3,
@@ -33,7 +48,7 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
     };
     let mut rests = Vec::new();
     let mut positions = Vec::new();
-    // 203 triangles (not a whole number of blocks), each with its own three vertices.
+    // About 200 triangles (not a whole number of blocks), each with its own three vertices.
     for t in 0..203 {
         let rest = [
             Vector3::new(0.0, 0.0, 0.0),
@@ -44,22 +59,26 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
                 stream.around(1e-4),
             ),
         ];
-        let Some(triangle) = TriangleRest::new(rest, &material, None) else {
+        let angle = stream.around(3.0);
+        let direction = principal.then(|| Vector3::new(angle.cos(), angle.sin(), 0.0));
+        let Some(triangle) = TriangleRest::new(rest, &material, direction) else {
             continue;
         };
-        // Stretches from 50 % compression to 80 % tension (past the knee), rotations, and the
-        // hard cases: at rest (zero strain, an isotropic tensor), collapsed, and NaN.
-        let stretch = [0.5 + 1.3 * stream.next(), 0.5 + 1.3 * stream.next()];
-        let angle = stream.around(3.0);
+        // Stretches from 20 % (past the principal measure's crush floor) to 180 % (past the
+        // knee), rotations, and the hard cases: at rest (zero strain, an isotropic tensor),
+        // collapsed, NaN, and a wrinkle segment crushed to zero length.
+        let stretch = [0.2 + 1.6 * stream.next(), 0.2 + 1.6 * stream.next()];
+        let turn = stream.around(3.0);
         let moved: [Vector3<f64>; 3] = match t % 29 {
             0 => rest,
             1 => [rest[0], rest[1], rest[1] * 0.5],
             2 => [rest[0], rest[1], Vector3::new(f64::NAN, 0.0, 0.0)],
+            3 => [rest[0], rest[0], rest[2]],
             _ => rest.map(|p| {
                 let (x, y) = (p.x * stretch[0], p.y * stretch[1]);
                 Vector3::new(
-                    x * angle.cos() - y * angle.sin(),
-                    x * angle.sin() + y * angle.cos(),
+                    x * turn.cos() - y * turn.sin(),
+                    x * turn.sin() + y * turn.cos(),
                     p.z + stream.around(2e-4),
                 )
             }),
@@ -68,15 +87,11 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
         rests.push(triangle);
     }
     // Triangles 16..24 (a whole block) have no wrinkle line, the rest mostly do.
-    let has_line = |t: usize| !(16..24).contains(&t) && t % 5 != 0;
-    let mut blocks = RosetteBlocks::default();
+    let has_line = |t: usize| !(16..24).contains(&t) && !t.is_multiple_of(5);
+    let mut blocks = TriangleBlocks::<K>::default();
     for (t, triangle) in rests.iter().enumerate() {
         let v = 3 * t as u32;
-        blocks.push(
-            [v, v + 1, v + 2],
-            triangle.rosette_rest().unwrap(),
-            has_line(t),
-        );
+        assert!(blocks.push([v, v + 1, v + 2], triangle, has_line(t)));
     }
     blocks.finish();
     let lane_sets: Vec<InstructionSet> = InstructionSet::available()
@@ -88,10 +103,10 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
     for isa in lane_sets {
         let mut forces = vec![0.0; blocks.blocks() * 9 * skinage::skin::lanes::LANES];
         let mut stretch = vec![1.0; rests.len()];
-        let summary =
-            evaluate_rosette_blocks(isa, &blocks, 0, &positions, &mut forces, &mut stretch);
+        let summary = evaluate_blocks(isa, &blocks, 0, &positions, &mut forces, &mut stretch);
         let mut stiffest = 0.0f64;
         let mut past_knee = false;
+        let mut crushed = false;
         for (t, triangle) in rests.iter().enumerate() {
             let x = [positions[3 * t], positions[3 * t + 1], positions[3 * t + 2]];
             let scalar = respond(triangle, &x);
@@ -116,9 +131,11 @@ fn lane_kernels_match_the_scalar_kernel_bit_for_bit() {
             );
             stiffest = stiffest.max(scalar.stiffness_pa);
             past_knee |= scalar.past_knee;
+            crushed |= principal && scalar.stretch_across > 2.0;
         }
         assert_eq!(summary.stiffest_modulus_pa.to_bits(), stiffest.to_bits());
         assert_eq!(summary.past_knee, past_knee);
         assert!(past_knee, "the cases reach past the knee");
+        assert_eq!(crushed, principal, "principal cases reach the crush floor");
     }
 }

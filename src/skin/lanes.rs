@@ -438,11 +438,10 @@ fn combine<R: Real>(a: [R; 3], wa: R, b: [R; 3], wb: R) -> [R; 3] {
     three!(|k| a[k] * wa + b[k] * wb)
 }
 
-/// The rosette kernel (see [`super::kernel`]): F = [e₁ e₂]·D⁻¹, E = ½(FᵀF − I), the law on E's
-/// principal values, forces −h·A₀·F·S·D⁻ᵀ.
+/// 1 where the triangle at `x` has (numerically) nonzero area, 0 where it collapsed or is NaN:
+/// |e₁ × e₂|² > 10⁻³⁶·|e₁|²·|e₂|², as [`super::kernel::respond`] tests it.
 #[inline(always)]
-pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteResponse<R> {
-    let zero = R::splat(0.0);
+pub fn alive<R: Real>(x: &Corners<R>) -> R {
     let e1: [R; 3] = three!(|k| x[1][k] - x[0][k]);
     let e2: [R; 3] = three!(|k| x[2][k] - x[0][k]);
     let normal = [
@@ -452,8 +451,17 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
     ];
     let twice_area_sq = dot(normal, normal);
     let threshold = R::splat(1e-36) * dot(e1, e1) * dot(e2, e2);
-    // Not above the threshold (or NaN): collapsed.
-    let alive = twice_area_sq.if_gt(threshold, R::splat(1.0), zero);
+    twice_area_sq.if_gt(threshold, R::splat(1.0), R::splat(0.0))
+}
+
+/// The rosette kernel (see [`super::kernel`]): F = [e₁ e₂]·D⁻¹, E = ½(FᵀF − I), the law on E's
+/// principal values, forces −h·A₀·F·S·D⁻ᵀ.
+#[inline(always)]
+pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteResponse<R> {
+    let zero = R::splat(0.0);
+    let e1: [R; 3] = three!(|k| x[1][k] - x[0][k]);
+    let e2: [R; 3] = three!(|k| x[2][k] - x[0][k]);
+    let alive = alive(x);
 
     let [d00, d10, d01, d11] = rest.rest_inverse;
     let fa = combine(e1, d00, e2, d10);
@@ -605,11 +613,134 @@ pub fn principal<R: Real>(rest: &PrincipalRest<R>, x: &Corners<R>) -> PrincipalR
     }
 }
 
-/// Rosette triangles' rest data laid out for [`LANES`]-wide evaluation: one array per
-/// quantity, padded to whole blocks with copies of the last triangle (whose results are
-/// computed and never read).
-#[derive(Debug, Clone, Default)]
-pub struct RosetteBlocks {
+/// The most f64 of rest data a kind of triangle keeps.
+pub const MAX_COLUMNS: usize = 10;
+
+/// A kind of triangle the block loop evaluates: its rest data as columns of f64 and its
+/// kernel, lane by lane.
+pub trait BlockKernel {
+    /// Columns used, of [`MAX_COLUMNS`].
+    const COLUMNS: usize;
+    /// The triangle's columns, if it is of this kind.
+    fn columns(rest: &super::kernel::TriangleRest) -> Option<[f64; MAX_COLUMNS]>;
+    fn evaluate<W: Wide>(columns: &[W; MAX_COLUMNS], x: &Corners<W>) -> BlockResponse<W>;
+    /// The stretch across the wrinkle line from [`BlockResponse::stretch_source`].
+    fn stretch_across<W: Wide>(source: W) -> W;
+}
+
+/// What the block loop keeps of a kernel's response.
+#[derive(Debug, Clone, Copy)]
+pub struct BlockResponse<W> {
+    pub forces_n: [[W; 3]; 3],
+    /// What [`BlockKernel::stretch_across`] makes the stretch from (evaluated only for blocks
+    /// with a wrinkle line).
+    pub stretch_source: W,
+    pub stiffness_pa: W,
+    pub past_knee: W,
+}
+
+/// Rosette triangles: D⁻¹ (d00, d10, d01, d11), h·A₀, E1, E2, ε_t, κ.
+pub struct RosetteKernel;
+
+impl BlockKernel for RosetteKernel {
+    const COLUMNS: usize = 9;
+    fn columns(rest: &super::kernel::TriangleRest) -> Option<[f64; MAX_COLUMNS]> {
+        let r = rest.rosette_rest()?;
+        let [d00, d10, d01, d11] = r.rest_inverse;
+        let l = r.law;
+        Some([
+            d00,
+            d10,
+            d01,
+            d11,
+            r.thickness_area_m3,
+            l.e1_pa,
+            l.e2_pa,
+            l.transition_strain,
+            l.compression_factor,
+            0.0,
+        ])
+    }
+    #[inline(always)]
+    fn evaluate<W: Wide>(c: &[W; MAX_COLUMNS], x: &Corners<W>) -> BlockResponse<W> {
+        let rest = RosetteRest {
+            rest_inverse: [c[0], c[1], c[2], c[3]],
+            thickness_area_m3: c[4],
+            law: Law {
+                e1_pa: c[5],
+                e2_pa: c[6],
+                transition_strain: c[7],
+                compression_factor: c[8],
+            },
+        };
+        let r = rosette(&rest, x);
+        BlockResponse {
+            forces_n: r.forces_n,
+            stretch_source: r.strains[1],
+            stiffness_pa: r.stiffness_pa,
+            past_knee: r.past_knee,
+        }
+    }
+    #[inline(always)]
+    fn stretch_across<W: Wide>(source: W) -> W {
+        rosette_stretch_across(source)
+    }
+}
+
+/// Principal triangles: the two ends (corner, ratio), the rest segment, h·A₀, E1, E2, ε_t, κ.
+pub struct PrincipalKernel;
+
+impl BlockKernel for PrincipalKernel {
+    const COLUMNS: usize = 10;
+    fn columns(rest: &super::kernel::TriangleRest) -> Option<[f64; MAX_COLUMNS]> {
+        let r = rest.principal_rest()?;
+        let l = r.law;
+        Some([
+            r.ends[0][0],
+            r.ends[0][1],
+            r.ends[1][0],
+            r.ends[1][1],
+            r.rest_segment_m,
+            r.thickness_area_m3,
+            l.e1_pa,
+            l.e2_pa,
+            l.transition_strain,
+            l.compression_factor,
+        ])
+    }
+    #[inline(always)]
+    fn evaluate<W: Wide>(c: &[W; MAX_COLUMNS], x: &Corners<W>) -> BlockResponse<W> {
+        let rest = PrincipalRest {
+            ends: [[c[0], c[1]], [c[2], c[3]]],
+            rest_segment_m: c[4],
+            thickness_area_m3: c[5],
+            law: Law {
+                e1_pa: c[6],
+                e2_pa: c[7],
+                transition_strain: c[8],
+                compression_factor: c[9],
+            },
+        };
+        let alive = alive(x);
+        let r = principal(&rest, x);
+        BlockResponse {
+            forces_n: r.forces_n.map(|f| f.map(|v| live(alive, v, 0.0))),
+            stretch_source: live(alive, r.stretch_across, 1.0),
+            stiffness_pa: live(alive, r.stiffness_pa, 0.0),
+            past_knee: live(alive, r.past_knee, 0.0),
+        }
+    }
+    #[inline(always)]
+    fn stretch_across<W: Wide>(source: W) -> W {
+        source
+    }
+}
+
+/// Triangles of one kind laid out for [`LANES`]-wide evaluation: one array per column, padded
+/// to whole blocks with copies of the last triangle (whose results are computed and never
+/// read).
+#[derive(Debug, Clone)]
+pub struct TriangleBlocks<K> {
     /// Triangles held (before padding).
     pub count: usize,
     corner_vertices: [Vec<u32>; 3],
@@ -617,11 +748,29 @@ pub struct RosetteBlocks {
     wrinkle_line: Vec<f64>,
     /// Whether any triangle of block b has a wrinkle line.
     block_has_line: Vec<bool>,
-    rest_inverse: [Vec<f64>; 4],
-    thickness_area_m3: Vec<f64>,
-    law: [Vec<f64>; 4],
+    columns: Vec<Vec<f64>>,
     /// One past the largest vertex index used.
     vertex_bound: usize,
+    kind: std::marker::PhantomData<K>,
+}
+
+/// The rosette triangles in blocks.
+pub type RosetteBlocks = TriangleBlocks<RosetteKernel>;
+/// The principal triangles in blocks.
+pub type PrincipalBlocks = TriangleBlocks<PrincipalKernel>;
+
+impl<K: BlockKernel> Default for TriangleBlocks<K> {
+    fn default() -> Self {
+        TriangleBlocks {
+            count: 0,
+            corner_vertices: Default::default(),
+            wrinkle_line: Vec::new(),
+            block_has_line: Vec::new(),
+            columns: vec![Vec::new(); K::COLUMNS],
+            vertex_bound: 0,
+            kind: std::marker::PhantomData,
+        }
+    }
 }
 
 /// Forces of one block of [`LANES`] triangles: `[corner·3 + axis][lane]`, N.
@@ -634,32 +783,28 @@ pub fn force_index(position: usize, corner: usize, axis: usize) -> usize {
     (position / LANES) * BLOCK_VALUES + (corner * 3 + axis) * LANES + position % LANES
 }
 
-impl RosetteBlocks {
-    /// Adds a triangle with corners `vertices`; `vertices` must index the positions every later
-    /// evaluation is given.
-    pub fn push(&mut self, vertices: [u32; 3], rest: RosetteRest<f64>, wrinkle_line: bool) {
+impl<K: BlockKernel> TriangleBlocks<K> {
+    /// Adds a triangle with corners `vertices` (which must index the positions every later
+    /// evaluation is given) if it is of this kind; false if it is not.
+    pub fn push(
+        &mut self,
+        vertices: [u32; 3],
+        rest: &super::kernel::TriangleRest,
+        wrinkle_line: bool,
+    ) -> bool {
+        let Some(columns) = K::columns(rest) else {
+            return false;
+        };
         self.wrinkle_line.push(if wrinkle_line { 1.0 } else { 0.0 });
         for (k, v) in vertices.into_iter().enumerate() {
             self.corner_vertices[k].push(v);
             self.vertex_bound = self.vertex_bound.max(v as usize + 1);
         }
-        for (k, d) in rest.rest_inverse.into_iter().enumerate() {
-            self.rest_inverse[k].push(d);
-        }
-        self.thickness_area_m3.push(rest.thickness_area_m3);
-        let law = rest.law;
-        for (k, value) in [
-            law.e1_pa,
-            law.e2_pa,
-            law.transition_strain,
-            law.compression_factor,
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            self.law[k].push(value);
+        for (column, value) in self.columns.iter_mut().zip(columns) {
+            column.push(value);
         }
         self.count += 1;
+        true
     }
 
     /// Pads to whole blocks (call once, after the last [`push`](Self::push)).
@@ -670,9 +815,7 @@ impl RosetteBlocks {
                 values.resize(padded, last);
             }
         };
-        self.rest_inverse.iter_mut().for_each(pad);
-        self.law.iter_mut().for_each(pad);
-        pad(&mut self.thickness_area_m3);
+        self.columns.iter_mut().for_each(pad);
         pad(&mut self.wrinkle_line);
         self.block_has_line = self
             .wrinkle_line
@@ -748,13 +891,13 @@ pub struct StepSummary {
 /// stretch across the wrinkle line into `stretch_across` (one per triangle, from triangle
 /// `first_block·LANES`, padding left out) — for the triangles with a wrinkle line; the others'
 /// entries are left as they are (1 in a [`super::model::Scratch`]), and blocks without a line
-/// skip the square root.
+/// skip computing it.
 ///
 /// # Panics
 /// If `positions` is shorter than a vertex index the triangles use.
-pub fn evaluate_rosette_blocks(
+pub fn evaluate_blocks<K: BlockKernel>(
     isa: InstructionSet,
-    triangles: &RosetteBlocks,
+    triangles: &TriangleBlocks<K>,
     first_block: usize,
     positions: &[nalgebra::Vector3<f64>],
     forces: &mut [f64],
@@ -771,37 +914,37 @@ pub fn evaluate_rosette_blocks(
             // SAFETY: as above.
             unsafe { blocks_avx2(triangles, first_block, positions, forces, stretch_across) }
         }
-        _ => blocks::<Lanes>(triangles, first_block, positions, forces, stretch_across),
+        _ => blocks::<K, Lanes>(triangles, first_block, positions, forces, stretch_across),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-fn blocks_avx512(
-    triangles: &RosetteBlocks,
+fn blocks_avx512<K: BlockKernel>(
+    triangles: &TriangleBlocks<K>,
     first_block: usize,
     positions: &[nalgebra::Vector3<f64>],
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
-    blocks::<Zmm>(triangles, first_block, positions, forces, stretch_across)
+    blocks::<K, Zmm>(triangles, first_block, positions, forces, stretch_across)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn blocks_avx2(
-    triangles: &RosetteBlocks,
+fn blocks_avx2<K: BlockKernel>(
+    triangles: &TriangleBlocks<K>,
     first_block: usize,
     positions: &[nalgebra::Vector3<f64>],
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
-    blocks::<Lanes>(triangles, first_block, positions, forces, stretch_across)
+    blocks::<K, Lanes>(triangles, first_block, positions, forces, stretch_across)
 }
 
 #[inline(always)]
-fn blocks<W: Wide>(
-    triangles: &RosetteBlocks,
+fn blocks<K: BlockKernel, W: Wide>(
+    triangles: &TriangleBlocks<K>,
     first_block: usize,
     positions: &[nalgebra::Vector3<f64>],
     forces: &mut [f64],
@@ -809,7 +952,7 @@ fn blocks<W: Wide>(
 ) -> StepSummary {
     assert!(
         triangles.vertex_bound <= positions.len(),
-        "a rosette triangle indexes past the positions"
+        "a triangle indexes past the positions"
     );
     let mut stiffest = W::splat(0.0);
     let mut knee = W::splat(0.0);
@@ -824,22 +967,11 @@ fn blocks<W: Wide>(
                 gather::<W>(&triangles.corner_vertices[2], base, positions),
             ]
         };
-        let rest = RosetteRest {
-            rest_inverse: [
-                load::<W>(&triangles.rest_inverse[0], base),
-                load::<W>(&triangles.rest_inverse[1], base),
-                load::<W>(&triangles.rest_inverse[2], base),
-                load::<W>(&triangles.rest_inverse[3], base),
-            ],
-            thickness_area_m3: load::<W>(&triangles.thickness_area_m3, base),
-            law: Law {
-                e1_pa: load::<W>(&triangles.law[0], base),
-                e2_pa: load::<W>(&triangles.law[1], base),
-                transition_strain: load::<W>(&triangles.law[2], base),
-                compression_factor: load::<W>(&triangles.law[3], base),
-            },
-        };
-        let r = rosette(&rest, &x);
+        let mut columns = [W::splat(0.0); MAX_COLUMNS];
+        for (column, values) in columns.iter_mut().zip(&triangles.columns) {
+            *column = load::<W>(values, base);
+        }
+        let r = K::evaluate(&columns, &x);
         for (row, values) in out.chunks_exact_mut(LANES).enumerate() {
             values.copy_from_slice(&r.forces_n[row / 3][row % 3].to_array());
         }
@@ -847,7 +979,7 @@ fn blocks<W: Wide>(
             let line = load::<W>(&triangles.wrinkle_line, base);
             let stretch = line.if_gt(
                 W::splat(0.5),
-                rosette_stretch_across(r.strains[1]),
+                K::stretch_across(r.stretch_source),
                 W::splat(1.0),
             );
             let from = i * LANES;

@@ -44,7 +44,8 @@ use super::advance::{advance_blocks, CornerRows, VertexInputs};
 use super::kernel::{respond, StrainMode, TriangleResponse, TriangleRest};
 pub use super::lanes::StepSummary;
 use super::lanes::{
-    evaluate_rosette_blocks, force_index, InstructionSet, RosetteBlocks, BLOCK_VALUES, LANES,
+    evaluate_blocks, force_index, InstructionSet, PrincipalBlocks, RosetteBlocks, BLOCK_VALUES,
+    LANES,
 };
 use super::material::MaterialTable;
 use crate::anatomy::Region;
@@ -96,8 +97,10 @@ pub struct SkinModel {
     incidence_offsets: Vec<u32>,
     incidence_slot: Vec<u32>,
     incidence_force: Vec<u32>,
-    /// Slots `0..rosette_blocks.count` (the rosette triangles) in lane blocks.
+    /// Slots `0..rosette_blocks.count` (the rosette triangles) in lane blocks, and the rest
+    /// (the principal triangles).
     rosette_blocks: RosetteBlocks,
+    principal_blocks: PrincipalBlocks,
     /// The incidence in rows of [`LANES`] vertices, for the vertex pass.
     corner_rows: CornerRows,
     /// What evaluates the step ([`InstructionSet::best`] unless set otherwise).
@@ -478,17 +481,22 @@ impl SkinModel {
         let triangle_band_m = permuted(&triangle_band_m, &order);
         let triangle_density = permuted(&triangle_density, &order);
         let mut rosette_blocks = RosetteBlocks::default();
+        let mut principal_blocks = PrincipalBlocks::default();
         for ((vertices, rest), band) in triangle_vertices
             .iter()
             .zip(&triangle_rest)
             .zip(&triangle_band_m)
         {
-            let Some(rosette) = rest.rosette_rest() else {
-                break;
-            };
-            rosette_blocks.push(*vertices, rosette, *band > 0.0);
+            let kept = rosette_blocks.push(*vertices, rest, *band > 0.0)
+                || principal_blocks.push(*vertices, rest, *band > 0.0);
+            assert!(kept, "a triangle of neither kind");
         }
         rosette_blocks.finish();
+        principal_blocks.finish();
+        assert_eq!(
+            rosette_blocks.count + principal_blocks.count,
+            triangle_rest.len()
+        );
         let rosette_count = rosette_blocks.count;
         let rosette_positions = rosette_blocks.blocks() * LANES;
         let (incidence_slot, incidence_force): (Vec<u32>, Vec<u32>) = mesh_incidence
@@ -542,6 +550,7 @@ impl SkinModel {
             incidence_slot,
             incidence_force,
             rosette_blocks,
+            principal_blocks,
             corner_rows,
             lumped_mass_kg,
             internal_mass_kg,
@@ -599,6 +608,8 @@ impl SkinModel {
         let (rosette_forces, other_forces) = scratch
             .forces_n
             .split_at_mut(self.rosette_blocks.blocks() * BLOCK_VALUES);
+        // The last block, of zeros, is what padded corner rows read: never written.
+        let other_forces = &mut other_forces[..self.principal_blocks.blocks() * BLOCK_VALUES];
         let (rosette_stretch, other_stretch) = scratch.stretch_across.split_at_mut(rosettes);
         let isa = self.instruction_set;
         // Triangles `first_slot + i·CHUNK ..` one at a time, by the scalar kernel.
@@ -633,16 +644,30 @@ impl SkinModel {
             if isa == InstructionSet::Scalar {
                 return one_by_one(0)((i, (forces, stretch)));
             }
-            evaluate_rosette_blocks(
+            let first_block = i * (CHUNK / LANES);
+            evaluate_blocks(
                 isa,
                 &self.rosette_blocks,
-                i * (CHUNK / LANES),
+                first_block,
                 positions,
                 forces,
                 stretch,
             )
         };
-        let other_chunk = one_by_one(rosettes);
+        let other_chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
+            if isa == InstructionSet::Scalar {
+                return one_by_one(rosettes)((i, (forces, stretch)));
+            }
+            let first_block = i * (CHUNK / LANES);
+            evaluate_blocks(
+                isa,
+                &self.principal_blocks,
+                first_block,
+                positions,
+                forces,
+                stretch,
+            )
+        };
         // Max and logical or are exact and order-free, so reducing in any order is deterministic
         // (and allocates nothing per step).
         let combine = |a: StepSummary, b: StepSummary| StepSummary {
