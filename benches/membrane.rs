@@ -15,6 +15,7 @@ use nalgebra::{Point2, Point3, Vector3};
 use skinage::anatomy::Region;
 use skinage::mesh::{FaceMesh, VertexId};
 use skinage::muscles::{MusclesOutput, Tie};
+use skinage::skin::lanes::InstructionSet;
 use skinage::skin::{MassModel, MaterialTable, ModelOptions, SkinModel, StrainModel};
 
 fn grid(target_triangles: usize) -> FaceMesh {
@@ -112,5 +113,55 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// The explicit step on a face: the canonical face at refinement 2 (14,368 triangles, the
+/// study's), all of it simulated, the smile's muscles at their peak, with the paper's strain
+/// model (rosette and principal triangles) — once per instruction set this processor has, the
+/// scalar reference among them, so the lanes' gain on a real face reads as a ratio.
+fn face(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/canonical.toml");
+    let mut scene = skinage::scene::Scene::load(&path).expect("the canonical scene");
+    scene.face.subdivision_levels = 2;
+    let smile = scene
+        .expressions
+        .as_ref()
+        .and_then(|e| e.expressions.iter().find(|x| x.name == "smile"))
+        .expect("a smile")
+        .clone();
+    scene.expressions = None;
+    let products = skinage::pipeline::run_products(&scene).expect("the canonical face");
+    let muscles = products.muscles.as_ref().expect("muscles");
+    let peaks = smile.peak_contractions(&muscles.muscles);
+    let mut model = SkinModel::new(
+        &products.face,
+        &products.anatomy.as_ref().expect("anatomy").vertex_regions,
+        muscles,
+        &scene.materials,
+        ModelOptions {
+            strain_model: StrainModel::Paper,
+            mass_model: MassModel::Paper,
+            min_step_s: 250e-6,
+        },
+        None,
+    );
+    let mut group = c.benchmark_group("face_step");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(model.triangle_rest.len() as u64));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for &isa in InstructionSet::available() {
+        model.set_instruction_set(isa);
+        let mut state = model.rest_state();
+        let mut scratch = model.scratch();
+        let summary = model.respond_into(&state.positions_m, &mut scratch);
+        let dt = model.stable_step_s(summary.stiffest_modulus_pa);
+        group.bench_function(BenchmarkId::new("1_thread", format!("{isa:?}")), |b| {
+            pool.install(|| b.iter(|| model.step(&mut state, &mut scratch, &peaks, dt)));
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, face);
 criterion_main!(benches);

@@ -532,6 +532,23 @@ pub struct PrincipalResponse<R> {
 /// continues as its tangent parabola (C¹; `tests/skin.rs` checks the force by hand arithmetic).
 pub const CRUSH_STRETCH: f64 = 0.5;
 
+/// Corner `k` of each lane (k = 0, 1, 2 held as a number).
+#[inline(always)]
+fn corner_at<R: Real>(x: &Corners<R>, k: R) -> [R; 3] {
+    let half = R::splat(0.5);
+    three!(|a| k.if_le(half, x[0][a], k.if_le(R::splat(1.5), x[1][a], x[2][a])))
+}
+
+/// An end of the wrinkle segment, `[k, r]`: the point at ratio r along the edge from corner k
+/// to the next corner round, x[k] + (x[k + 1] − x[k])·r.
+#[inline(always)]
+fn segment_end<R: Real>(x: &Corners<R>, [k, r]: [R; 2]) -> [R; 3] {
+    let a = corner_at(x, k);
+    let next = k + R::splat(1.0);
+    let b = corner_at(x, next.if_gt(R::splat(2.5), R::splat(0.0), next));
+    three!(|i| a[i] + (b[i] - a[i]) * r)
+}
+
 /// The principal kernel (see [`super::kernel`]): λ = |P′Q′|/|P₁Q₁|, the law along and (through
 /// λy = 1/λ) across, and the energy's gradient as a pair of opposite forces along the segment
 /// shared between the ends of the edges it cuts. The caller has checked the triangle is not
@@ -541,18 +558,7 @@ pub fn principal<R: Real>(rest: &PrincipalRest<R>, x: &Corners<R>) -> PrincipalR
     let zero = R::splat(0.0);
     let one = R::splat(1.0);
     let half = R::splat(0.5);
-    // Corner k of each lane (k = 0, 1, 2 held as a number), and the next one round.
-    let corner = |k: R| -> [R; 3] {
-        three!(|a| k.if_le(half, x[0][a], k.if_le(R::splat(1.5), x[1][a], x[2][a])))
-    };
-    let next = |k: R| -> [R; 3] {
-        three!(|a| k.if_le(half, x[1][a], k.if_le(R::splat(1.5), x[2][a], x[0][a])))
-    };
-    let point = |[k, r]: [R; 2]| -> [R; 3] {
-        let (a, b) = (corner(k), next(k));
-        three!(|i| a[i] + (b[i] - a[i]) * r)
-    };
-    let (p, q) = (point(rest.ends[0]), point(rest.ends[1]));
+    let (p, q) = (segment_end(x, rest.ends[0]), segment_end(x, rest.ends[1]));
     let segment: [R; 3] = three!(|i| q[i] - p[i]);
     let length = dot(segment, segment).sqrt();
     let stretch = (length / rest.rest_segment_m).max(R::splat(1e-9));
