@@ -1,14 +1,19 @@
 //! Triangle-steps per second of the explicit membrane step, at about 1k, 10k and 100k triangles
 //! on 1 and 2 threads, on the peers' problem (`shared/peers/membrane_common.py`): an n × n grid of
 //! 1 mm cells, two triangles per cell, stretched 2 % with a 5 %-of-cell jitter, every vertex tied
-//! to an anchor at rest. Run with `cargo bench --bench membrane`; `scripts/bench-peers.sh` runs
-//! the C and NumPy peers beside it and prints the ratios.
+//! to an anchor at rest (`explicit_step`); and the step on the canonical face at refinement 2
+//! with the smile's muscles, once per instruction set, the scalar reference among them
+//! (`face_step`). Run with `cargo bench --bench membrane`; `scripts/bench-peers.sh` runs the C
+//! and NumPy peers beside it and prints the ratios.
 //!
 //! How the steps differ: ours reads the rosette (Green strain of F, as the peers) but applies the
-//! two-phase law to the *principal* strains (a 2×2 eigen-decomposition per triangle, where the
-//! peers apply it to each tensor component with a trace term), scales compression by κ, sums the
-//! forces per vertex from fixed per-triangle slots (deterministic for any thread count, where
-//! the peers scatter-add), and damps exactly (one exp per vertex and step).
+//! two-phase law to the *principal* strains (a 2×2 eigen-decomposition per triangle — a square
+//! root and two divisions — where the peers apply it to each tensor component with a trace
+//! term), scales compression by κ, tracks the stiffest tangent modulus and the knee for the
+//! step limit, sums the forces per vertex from fixed per-triangle slots (deterministic for any
+//! thread count, where the peers scatter-add), and damps exactly (one exp per vertex and
+//! step, cached). Both are f64, eight triangles (or vertices) per AVX-512 register; ours gives
+//! the scalar kernel's bits.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use nalgebra::{Point2, Point3, Vector3};

@@ -1,7 +1,8 @@
 //! The membrane kernel: one triangle's strain, stress and nodal forces (§3.1 of the paper).
 //!
 //! Rest data are prepared once ([`TriangleRest::new`]); [`respond`] then maps the three current
-//! corner positions to forces on them, writing nothing else. Two strain measures:
+//! corner positions to forces on them, writing nothing else. The arithmetic itself is in
+//! [`super::lanes`], written once for one triangle and for eight at a time. Two strain measures:
 //!
 //! - **Rosette** (§3.1.1, triangles no muscle guides). Each edge is a strain gauge. The gauges
 //!   read the Green strain of their edge, gₖ = (lₖ² − Lₖ²)/(2Lₖ²) — the paper's (lₖ − Lₖ)/Lₖ to

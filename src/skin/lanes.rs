@@ -1,18 +1,23 @@
-//! The rosette kernel written once for any number of lanes: [`f64`] for one triangle (what
-//! [`super::kernel::respond`] evaluates) and [`Lanes`] for [`LANES`] triangles at a time (what
-//! the explicit step evaluates).
+//! The membrane kernels written once for any number of lanes: [`f64`] for one triangle (what
+//! [`super::kernel::respond`] evaluates) and [`LANES`] triangles at a time (what the explicit
+//! step evaluates) — [`rosette`] and [`principal`], behind [`BlockKernel`], over rest data laid
+//! out by column in [`TriangleBlocks`].
 //!
-//! Both are the same sequence of IEEE-754 operations (+, −, ×, ÷, √, |·|, max and comparisons,
-//! each correctly rounded, never fused: Rust does not contract a·b + c), and branches are
-//! per-lane selects of values computed the same way. So a triangle's forces are bit for bit the
-//! same whichever lane, width or instruction set computes them, and the stage hashes do not
-//! depend on the machine (`tests/skin.rs` checks lanes against the scalar kernel bit for bit on
-//! random, compressed, knee-crossing, collapsed and NaN triangles).
+//! Every lane type performs the same sequence of IEEE-754 operations (+, −, ×, ÷, √, |·|, max
+//! and comparisons, each correctly rounded, never fused: Rust does not contract a·b + c), and
+//! branches are per-lane selects of values computed the same way. So a triangle's forces are
+//! bit for bit the same whichever lane, width or instruction set computes them, and the stage
+//! hashes do not depend on the machine: `tests/lanes.rs` checks each kernel in lanes against
+//! the scalar one bit for bit (random, compressed, crushed, knee-crossing, isotropic, collapsed
+//! and NaN triangles), and a whole face's steps against the scalar reference
+//! [`InstructionSet::Scalar`]; the golden hashes, recorded before the lanes existed, still hold.
 //!
-//! [`Lanes`] is a plain array whose operations are element-wise loops; the compiler turns them
-//! into vector instructions. [`rosette_lanes`] is compiled three times — for AVX-512, for
-//! AVX2 + FMA (FMA is enabled for its wider registers only; no product is fused) and for the
-//! baseline — and the step picks the widest the processor has at run time.
+//! Lane types: [`Lanes`], a plain array whose operations are loops the compiler vectorises
+//! (for AVX2 and the baseline), and [`Zmm`], an AVX-512 register driven by explicit intrinsics.
+//! The block loops are compiled for each and the step picks the widest the processor has at run
+//! time ([`InstructionSet::best`]). The hot code is written with macros and `#[inline(always)]`
+//! functions, never closures: a closure the inliner left out of an instruction-set variant kept
+//! that variant at scalar speed, twice, silently; the `face_step` benchmark would show it again.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
