@@ -427,25 +427,43 @@ fn quick_smile_model(
     let products = skinage::pipeline::run_products(&until_muscles).unwrap();
     let muscles = products.muscles.as_ref().unwrap();
     let peaks = expression.peak_contractions(&muscles.muscles);
+    let model = smile_skin(
+        &scene,
+        &products,
+        &peaks,
+        skinage::skin::MassModel::Lumped,
+        min_step_s,
+    );
+    (scene, products, model, peaks)
+}
+
+/// The skin model of the quick smile's active region (25 mm around its driven vertices).
+fn smile_skin(
+    scene: &Scene,
+    products: &skinage::pipeline::RunProducts,
+    peaks: &[f64],
+    mass_model: skinage::skin::MassModel,
+    min_step_s: f64,
+) -> skinage::skin::SkinModel {
+    let muscles = products.muscles.as_ref().unwrap();
     let active = skinage::skin::active_vertices(
         &products.face.vertex_positions_m,
         &muscles.ties,
-        &peaks,
+        peaks,
         0.025,
     );
-    let model = skinage::skin::SkinModel::new(
+    skinage::skin::SkinModel::new(
         &products.face,
         &products.anatomy.as_ref().unwrap().vertex_regions,
         muscles,
         &scene.materials,
         skinage::skin::ModelOptions {
             strain_model: skinage::skin::StrainModel::Paper,
-            mass_model: skinage::skin::MassModel::Lumped,
+            mass_model,
             min_step_s,
         },
         Some(&active),
-    );
-    (scene, products, model, peaks)
+    )
 }
 
 /// An explicit run driven step by step, checked as the simulation checks itself.
@@ -500,29 +518,11 @@ fn every_instruction_set_steps_the_face_to_the_same_bits() {
     use skinage::skin::lanes::InstructionSet;
     let dir = tempfile::tempdir().unwrap();
     let (scene, products, _, peaks) = quick_smile_model(dir.path(), 1, 250e-6);
-    let muscles = products.muscles.as_ref().unwrap();
-    let active = skinage::skin::active_vertices(
-        &products.face.vertex_positions_m,
-        &muscles.ties,
-        &peaks,
-        0.025,
-    );
     for mass_model in [
         skinage::skin::MassModel::Lumped,
         skinage::skin::MassModel::Paper,
     ] {
-        let mut model = skinage::skin::SkinModel::new(
-            &products.face,
-            &products.anatomy.as_ref().unwrap().vertex_regions,
-            muscles,
-            &scene.materials,
-            skinage::skin::ModelOptions {
-                strain_model: skinage::skin::StrainModel::Paper,
-                mass_model,
-                min_step_s: 250e-6,
-            },
-            Some(&active),
-        );
+        let mut model = smile_skin(&scene, &products, &peaks, mass_model, 250e-6);
         let principal = model
             .triangle_rest
             .iter()

@@ -344,6 +344,17 @@ pub struct Law<R> {
 }
 
 impl<R: Real> Law<R> {
+    /// The law from four columns: E1, E2, ε_t, κ.
+    #[inline(always)]
+    fn from_columns(c: &[R]) -> Law<R> {
+        Law {
+            e1_pa: c[0],
+            e2_pa: c[1],
+            transition_strain: c[2],
+            compression_factor: c[3],
+        }
+    }
+
     /// Stress along one principal axis, Pa (compression scaled by κ).
     #[inline(always)]
     pub fn stress_pa(&self, strain: R) -> R {
@@ -677,12 +688,7 @@ impl BlockKernel for RosetteKernel {
         let rest = RosetteRest {
             rest_inverse: [c[0], c[1], c[2], c[3]],
             thickness_area_m3: c[4],
-            law: Law {
-                e1_pa: c[5],
-                e2_pa: c[6],
-                transition_strain: c[7],
-                compression_factor: c[8],
-            },
+            law: Law::from_columns(&c[5..9]),
         };
         let r = rosette(&rest, x);
         BlockResponse {
@@ -725,12 +731,7 @@ impl BlockKernel for PrincipalKernel {
             ends: [[c[0], c[1]], [c[2], c[3]]],
             rest_segment_m: c[4],
             thickness_area_m3: c[5],
-            law: Law {
-                e1_pa: c[6],
-                e2_pa: c[7],
-                transition_strain: c[8],
-                compression_factor: c[9],
-            },
+            law: Law::from_columns(&c[6..10]),
         };
         let alive = alive(x);
         let r = principal(&rest, x);
