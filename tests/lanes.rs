@@ -46,6 +46,15 @@ fn lanes_match_the_scalar_kernel<K: BlockKernel>(principal: bool) {
         compression_factor: 0.3,
         ..Material::default_for(skinage::anatomy::Region::Cheek)
     };
+    let stiffer = Material {
+        e2_pa: 2.0 * material.e2_pa,
+        ..material
+    };
+    let softer = Material {
+        transition_strain: 0.5 * material.transition_strain,
+        compression_factor: 0.0,
+        ..material
+    };
     let mut rests = Vec::new();
     let mut positions = Vec::new();
     // About 200 triangles (not a whole number of blocks), each with its own three vertices.
@@ -61,7 +70,14 @@ fn lanes_match_the_scalar_kernel<K: BlockKernel>(principal: bool) {
         ];
         let angle = stream.around(3.0);
         let direction = principal.then(|| Vector3::new(angle.cos(), angle.sin(), 0.0));
-        let Some(triangle) = TriangleRest::new(rest, &material, direction) else {
+        // Most blocks share one law; triangles 40..48 (a whole block) have another, and every
+        // seventh triangle a third (blocks that mix laws).
+        let material = match t {
+            40..48 => &stiffer,
+            _ if t % 7 == 0 => &softer,
+            _ => &material,
+        };
+        let Some(triangle) = TriangleRest::new(rest, material, direction) else {
             continue;
         };
         // Stretches from 20 % (past the principal measure's crush floor) to 180 % (past the
