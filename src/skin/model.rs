@@ -514,8 +514,7 @@ impl SkinModel {
                 )
             })
             .unzip();
-        let others = triangle_rest.len() - rosette_count;
-        let force_values = (rosette_positions + others.div_ceil(LANES) * LANES) * 9;
+        let force_values = (rosette_positions + principal_blocks.blocks() * LANES) * 9;
         let corner_rows = CornerRows::new(
             &incidence_offsets,
             &incidence_force,
@@ -593,14 +592,13 @@ impl SkinModel {
     }
 
     /// Positions in the block-laid-out force buffer: the rosette slots padded to whole blocks,
-    /// then the others padded likewise.
+    /// then the principal ones likewise.
     fn force_positions(&self) -> usize {
-        let others = self.triangle_rest.len() - self.rosette_blocks.count;
-        (self.rosette_blocks.blocks() + others.div_ceil(LANES)) * LANES
+        (self.rosette_blocks.blocks() + self.principal_blocks.blocks()) * LANES
     }
 
     /// Fills `scratch` with every triangle's response at `positions` (fixed slots, in parallel
-    /// for large meshes; the rosette triangles [`LANES`] at a time) and returns the stiffest
+    /// for large meshes, [`LANES`] triangles of one kind at a time) and returns the stiffest
     /// tangent modulus in effect, Pa, and whether any triangle is past its knee — exact maxima,
     /// so the thread count cannot change them.
     pub fn respond_into(&self, positions: &[Vector3<f64>], scratch: &mut Scratch) -> StepSummary {
