@@ -61,6 +61,9 @@ pub struct VertexInputs<'a> {
     /// Block-laid-out triangle forces, N.
     pub forces_n: &'a [f64],
     pub lumped_mass_kg: &'a [f64],
+    /// Per block of [`LANES`] vertices: whether any of them has mass (moves). A block of
+    /// vertices held at rest (outside the active region) is skipped whole.
+    pub block_moves: &'a [bool],
     pub internal_mass_kg: &'a [f64],
     pub external_mass_kg: &'a [f64],
     pub mass_model: MassModel,
@@ -141,6 +144,9 @@ fn advance<W: Wide>(
         .enumerate()
     {
         let block = first_block + i;
+        if !inputs.block_moves[block] {
+            continue;
+        }
         let j0 = block * LANES;
         let mut internal = [zero; 3];
         let rows =

@@ -103,6 +103,8 @@ pub struct SkinModel {
     principal_blocks: PrincipalBlocks,
     /// The incidence in rows of [`LANES`] vertices, for the vertex pass.
     corner_rows: CornerRows,
+    /// Per block of [`LANES`] vertices, whether any has mass (the vertex pass skips the others).
+    block_moves: Vec<bool>,
     /// What evaluates the step ([`InstructionSet::best`] unless set otherwise).
     instruction_set: InstructionSet,
     /// `target_rest`, `target_root` and `tie_axis` by axis, for the vertex pass.
@@ -527,7 +529,12 @@ impl SkinModel {
             by_axis(&target_root),
             by_axis(&tie_axis),
         ];
+        let block_moves = lumped_mass_kg
+            .chunks(LANES)
+            .map(|block| block.iter().any(|&m| m > 0.0))
+            .collect();
         SkinModel {
+            block_moves,
             instruction_set: InstructionSet::best(),
             spring_by_axis,
             soft_limit_slot,
@@ -854,6 +861,7 @@ impl SkinModel {
             rows: &self.corner_rows,
             forces_n: &scratch_ref.forces_n,
             lumped_mass_kg: &self.lumped_mass_kg,
+            block_moves: &self.block_moves,
             internal_mass_kg: &self.internal_mass_kg,
             external_mass_kg: &self.external_mass_kg,
             mass_model: self.mass_model,
