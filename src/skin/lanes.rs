@@ -215,7 +215,7 @@ impl Wide for Lanes {
 }
 
 #[cfg(target_arch = "x86_64")]
-pub use zmm::Zmm;
+pub(crate) use zmm::Zmm;
 
 #[cfg(target_arch = "x86_64")]
 mod zmm {
