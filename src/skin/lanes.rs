@@ -344,6 +344,16 @@ pub struct Law<R> {
 }
 
 impl<R: Real> Law<R> {
+    /// The law as four columns: E1, E2, ε_t, κ.
+    fn columns(&self) -> [R; 4] {
+        [
+            self.e1_pa,
+            self.e2_pa,
+            self.transition_strain,
+            self.compression_factor,
+        ]
+    }
+
     /// The law from four columns: E1, E2, ε_t, κ.
     #[inline(always)]
     fn from_columns(c: &[R]) -> Law<R> {
@@ -434,8 +444,6 @@ pub struct RosetteResponse<R> {
     pub stiffness_pa: R,
     /// 1 past the knee, 0 before it.
     pub past_knee: R,
-    /// 1 for a (numerically) zero-area triangle, whose response is all zeros (stretch 1).
-    pub collapsed: R,
 }
 
 /// `value` where the triangle is alive, `dead` where it collapsed.
@@ -513,7 +521,6 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
         stress_pa: [live(alive, s1, 0.0), live(alive, s2, 0.0)],
         stiffness_pa: live(alive, law.tangent_pa(l1).max(law.tangent_pa(l2)), 0.0),
         past_knee: live(alive, knee, 0.0),
-        collapsed: one - alive,
     }
 }
 
@@ -669,17 +676,17 @@ impl BlockKernel for RosetteKernel {
     fn columns(rest: &super::kernel::TriangleRest) -> Option<[f64; MAX_COLUMNS]> {
         let r = rest.rosette_rest()?;
         let [d00, d10, d01, d11] = r.rest_inverse;
-        let l = r.law;
+        let [e1, e2, transition, compression] = r.law.columns();
         Some([
             d00,
             d10,
             d01,
             d11,
             r.thickness_area_m3,
-            l.e1_pa,
-            l.e2_pa,
-            l.transition_strain,
-            l.compression_factor,
+            e1,
+            e2,
+            transition,
+            compression,
             0.0,
         ])
     }
@@ -711,7 +718,7 @@ impl BlockKernel for PrincipalKernel {
     const COLUMNS: usize = 10;
     fn columns(rest: &super::kernel::TriangleRest) -> Option<[f64; MAX_COLUMNS]> {
         let r = rest.principal_rest()?;
-        let l = r.law;
+        let [e1, e2, transition, compression] = r.law.columns();
         Some([
             r.ends[0][0],
             r.ends[0][1],
@@ -719,10 +726,10 @@ impl BlockKernel for PrincipalKernel {
             r.ends[1][1],
             r.rest_segment_m,
             r.thickness_area_m3,
-            l.e1_pa,
-            l.e2_pa,
-            l.transition_strain,
-            l.compression_factor,
+            e1,
+            e2,
+            transition,
+            compression,
         ])
     }
     #[inline(always)]
