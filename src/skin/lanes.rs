@@ -743,7 +743,9 @@ impl BlockKernel for PrincipalKernel {
         let alive = alive(x);
         let r = principal(&rest, x);
         BlockResponse {
-            forces_n: r.forces_n.map(|f| f.map(|v| live(alive, v, 0.0))),
+            // `three!`, not `array::map`: a closure is compiled outside the target features,
+            // and the lane operations in it would become calls.
+            forces_n: three!(|c| three!(|a| live(alive, r.forces_n[c][a], 0.0))),
             stretch_source: live(alive, r.stretch_across, 1.0),
             stiffness_pa: live(alive, r.stiffness_pa, 0.0),
             past_knee: live(alive, r.past_knee, 0.0),
