@@ -103,8 +103,10 @@ pub struct SkinModel {
     principal_blocks: PrincipalBlocks,
     /// The incidence in rows of [`LANES`] vertices, for the vertex pass.
     corner_rows: CornerRows,
-    /// Per block of [`LANES`] vertices, whether any has mass (the vertex pass skips the others).
+    /// Per block of [`LANES`] vertices, whether any has mass (the vertex pass skips the others),
+    /// and how many blocks do (what sets whether the vertex pass is worth handing out).
     block_moves: Vec<bool>,
+    moving_vertex_blocks: usize,
     /// What evaluates the step ([`InstructionSet::best`] unless set otherwise).
     instruction_set: InstructionSet,
     /// `target_rest`, `target_root` and `tie_axis` by axis, for the vertex pass.
@@ -120,6 +122,10 @@ pub struct SkinModel {
     /// Unit direction of each tie at rest (from its point to the vertex).
     tie_axis: Vec<Vector3<f64>>,
     pub damping_time_s: Vec<f64>,
+    /// The distinct damping times, s, and which of them each vertex has: e^(−Δt/τ) is formed
+    /// once per distinct τ whenever the step changes.
+    damping_times_s: Vec<f64>,
+    damping_class: Vec<u32>,
     pub mass_model: MassModel,
     /// ½·min over triangles of altitude·√ρ, scaled for the paper's masses: the membrane limit
     /// is this over √E.
@@ -221,8 +227,10 @@ pub struct Scratch {
     /// Each triangle's stretch ratio across its wrinkle line (what the bulge height uses); 1,
     /// and not evaluated, where a triangle has no wrinkle line (and so no band to bulge).
     pub stretch_across: Vec<f64>,
-    /// e^(−Δt/τ_j) for the step `damping_step_s` it was computed for.
+    /// e^(−Δt/τ_j) for the step `damping_step_s` it was computed for, per vertex and per
+    /// distinct τ.
     damping_factor: Vec<f64>,
+    class_damping_factor: Vec<f64>,
     damping_step_s: f64,
 }
 
@@ -529,11 +537,26 @@ impl SkinModel {
             by_axis(&target_root),
             by_axis(&tie_axis),
         ];
-        let block_moves = lumped_mass_kg
+        let block_moves: Vec<bool> = lumped_mass_kg
             .chunks(LANES)
             .map(|block| block.iter().any(|&m| m > 0.0))
             .collect();
+        let mut damping_times_s: Vec<f64> = Vec::new();
+        let damping_class = damping_time_s
+            .iter()
+            .map(|&tau: &f64| {
+                let class = damping_times_s
+                    .iter()
+                    .position(|t| t.to_bits() == tau.to_bits())
+                    .unwrap_or_else(|| {
+                        damping_times_s.push(tau);
+                        damping_times_s.len() - 1
+                    });
+                class as u32
+            })
+            .collect();
         SkinModel {
+            moving_vertex_blocks: block_moves.iter().filter(|&&moves| moves).count(),
             block_moves,
             instruction_set: InstructionSet::best(),
             spring_by_axis,
@@ -567,6 +590,8 @@ impl SkinModel {
             target_muscle,
             tie_axis,
             damping_time_s,
+            damping_times_s,
+            damping_class,
             mass_model,
         }
     }
@@ -594,6 +619,7 @@ impl SkinModel {
             forces_n: vec![0.0; self.force_positions() * 9 + BLOCK_VALUES],
             stretch_across: vec![1.0; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
+            class_damping_factor: vec![1.0; self.damping_times_s.len()],
             damping_step_s: 0.0,
         }
     }
@@ -834,8 +860,14 @@ impl SkinModel {
         dt_s: f64,
     ) -> StepSummary {
         if scratch.damping_step_s != dt_s {
-            for (factor, tau) in scratch.damping_factor.iter_mut().zip(&self.damping_time_s) {
+            // The step changes in its last bits from step to step (it divides what is left of
+            // a frame): one exp per distinct τ, not per vertex.
+            let classes = &mut scratch.class_damping_factor;
+            for (factor, tau) in classes.iter_mut().zip(&self.damping_times_s) {
                 *factor = (-dt_s / tau).exp();
+            }
+            for (factor, &class) in scratch.damping_factor.iter_mut().zip(&self.damping_class) {
+                *factor = classes[class as usize];
             }
             scratch.damping_step_s = dt_s;
         }
@@ -886,7 +918,7 @@ impl SkinModel {
         let blocks = |(i, (x, v)): (usize, VertexChunk<'_>)| {
             advance_blocks(isa, &inputs, i * (CHUNK / LANES), x, v)
         };
-        if self.vertex_count() >= PARALLEL_FROM / 2 {
+        if self.moving_vertex_blocks * LANES >= PARALLEL_FROM / 2 {
             x_lanes
                 .par_chunks_mut(CHUNK)
                 .zip(v_lanes.par_chunks_mut(CHUNK))
