@@ -79,7 +79,7 @@ fn bench(c: &mut Criterion) {
             mass_model: MassModel::Lumped,
             min_step_s: 0.0,
         };
-        let model = SkinModel::new(
+        let mut model = SkinModel::new(
             &mesh,
             &regions,
             &muscles,
@@ -89,7 +89,16 @@ fn bench(c: &mut Criterion) {
         );
         let triangles = model.triangle_rest.len() as u64;
         group.throughput(Throughput::Elements(triangles));
-        for threads in [1usize, 2] {
+        // Two threads step the mesh in halves (`skin::halves`); at 100k also without, as the
+        // baseline of that schedule.
+        let unsplit = (target == 100_000).then_some((2usize, false));
+        for (threads, split) in [(1usize, true), (2, true)].into_iter().chain(unsplit) {
+            model.split_step(split);
+            let name = if split {
+                format!("{threads}_threads")
+            } else {
+                format!("{threads}_threads_unsplit")
+            };
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
@@ -106,13 +115,9 @@ fn bench(c: &mut Criterion) {
             let mut scratch = model.scratch();
             model.respond_into(&state.positions_m, &mut scratch);
             let dt = model.stable_step_s(0.0);
-            group.bench_with_input(
-                BenchmarkId::new(format!("{threads}_threads"), triangles),
-                &triangles,
-                |b, _| {
-                    pool.install(|| b.iter(|| model.step(&mut state, &mut scratch, &[], dt)));
-                },
-            );
+            group.bench_with_input(BenchmarkId::new(name, triangles), &triangles, |b, _| {
+                pool.install(|| b.iter(|| model.step(&mut state, &mut scratch, &[], dt)));
+            });
         }
     }
     group.finish();

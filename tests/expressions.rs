@@ -798,3 +798,127 @@ fn the_run_record_states_the_step_used_and_what_set_it() {
         }
     }
 }
+
+/// A large mesh steps in two halves that do not wait for each other (`skin::halves`), and that
+/// schedule changes no bit: a 120 × 120-cell sheet (28,800 triangles, a band of them guided by a
+/// muscle direction and so principal), stretched and jittered, tied to anchors, stepped with the
+/// split on and off, on one thread and on two, with the widest instruction set and with the
+/// scalar reference.
+#[test]
+fn the_step_in_halves_gives_the_bits_of_the_plain_step() {
+    use nalgebra::{Point2, Point3, Vector3};
+    use skinage::mesh::{FaceMesh, VertexId};
+    use skinage::skin::lanes::InstructionSet;
+    let (n, h) = (120usize, 1e-3);
+    let id = |i: usize, j: usize| VertexId((j * (n + 1) + i) as u32);
+    let mut mesh = FaceMesh {
+        vertex_positions_m: (0..=n)
+            .flat_map(|j| (0..=n).map(move |i| Point3::new(i as f64 * h, j as f64 * h, 0.0)))
+            .collect(),
+        triangle_vertices: Vec::new(),
+        corner_texcoords: Vec::new(),
+        mechanics_excluded: Vec::new(),
+    };
+    let mut triangle_directions = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            for t in [
+                [id(i, j), id(i + 1, j), id(i, j + 1)],
+                [id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)],
+            ] {
+                let uv = t.map(|v| {
+                    let p = mesh.vertex_positions_m[v.0 as usize];
+                    Point2::new(p.x, p.y)
+                });
+                mesh.triangle_vertices.push(t);
+                mesh.corner_texcoords.push(uv);
+                triangle_directions.push(
+                    (40..80)
+                        .contains(&i)
+                        .then(|| Vector3::new(0.3, 1.0, 0.0).normalize()),
+                );
+            }
+        }
+    }
+    let ties = mesh
+        .vertex_positions_m
+        .iter()
+        .map(|p| skinage::muscles::Tie::Anchor {
+            anchor_m: *p - Vector3::z() * 0.003,
+            rest_length_m: 0.002,
+        })
+        .collect();
+    let muscles = skinage::muscles::MusclesOutput {
+        muscles: Vec::new(),
+        ties,
+        vertex_dermis_m: vec![0.001; mesh.vertex_count()],
+        vertex_directions: vec![None; mesh.vertex_count()],
+        triangle_directions,
+    };
+    let mut model = skinage::skin::SkinModel::new(
+        &mesh,
+        &vec![skinage::anatomy::Region::Cheek; mesh.vertex_count()],
+        &muscles,
+        &skinage::skin::MaterialTable::default(),
+        skinage::skin::ModelOptions {
+            strain_model: skinage::skin::StrainModel::Paper,
+            mass_model: skinage::skin::MassModel::Paper,
+            min_step_s: 0.0,
+        },
+        None,
+    );
+    let halves = model
+        .halves()
+        .expect("a sheet numbered row by row splits in halves");
+    assert!(
+        halves.rosette[0] > 0 && halves.principal[0] > 0,
+        "{halves:?}"
+    );
+    let mut start = model.rest_state();
+    for (k, x) in start.positions_m.iter_mut().enumerate() {
+        let phase = 12.9898 * k as f64;
+        let jitter = Vector3::new(phase.sin(), (phase + 78.233).sin(), (phase + 156.466).sin());
+        *x = *x * 1.02 + jitter * 0.05e-3;
+    }
+    let mut runs = Vec::new();
+    for isa in [InstructionSet::best(), InstructionSet::Scalar] {
+        for (split, threads) in [(false, 1), (true, 1), (true, 2), (false, 2)] {
+            model.set_instruction_set(isa);
+            model.split_step(split);
+            assert_eq!(model.halves().is_some(), split);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let run = pool.install(|| {
+                let mut state = start.clone();
+                let mut scratch = model.scratch();
+                let mut summary = model.respond_into(&state.positions_m, &mut scratch);
+                for _ in 0..60 {
+                    let dt = model.stable_step_s(summary.stiffest_modulus_pa);
+                    summary = model.step(&mut state, &mut scratch, &[], dt);
+                }
+                (state, scratch.stretch_across.clone(), summary)
+            });
+            runs.push((format!("{isa:?}, split {split}, {threads} threads"), run));
+        }
+    }
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let vector_bits = |v: &[Vector3<f64>]| -> Vec<u64> {
+        v.iter()
+            .flat_map(|p| p.iter().map(|x| x.to_bits()))
+            .collect()
+    };
+    let (reference, reference_stretch, reference_summary) = &runs[0].1;
+    let moved = rms_distance(&reference.positions_m, &start.positions_m);
+    assert!(moved > 1e-7, "the sheet moved: {moved} m RMS");
+    assert!(reference_stretch.iter().any(|&s| s != 1.0));
+    for (name, (state, stretch, summary)) in &runs {
+        let positions = vector_bits(&state.positions_m);
+        assert_eq!(positions, vector_bits(&reference.positions_m), "{name}");
+        let velocities = vector_bits(&state.velocities_m_s);
+        assert_eq!(velocities, vector_bits(&reference.velocities_m_s), "{name}");
+        assert_eq!(bits(stretch), bits(reference_stretch), "{name}");
+        assert_eq!(summary, reference_summary, "{name}");
+    }
+}

@@ -119,7 +119,7 @@ fn lanes_match_the_scalar_kernel<K: BlockKernel>(principal: bool) {
     for isa in lane_sets {
         let mut forces = vec![0.0; blocks.blocks() * 9 * skinage::skin::lanes::LANES];
         let mut stretch = vec![1.0; rests.len()];
-        let summary = evaluate_blocks(isa, &blocks, 0, &positions, &mut forces, &mut stretch);
+        let summary = evaluate_blocks(isa, &blocks, 0, &positions, 0, &mut forces, &mut stretch);
         let mut stiffest = 0.0f64;
         let mut past_knee = false;
         let mut crushed = false;

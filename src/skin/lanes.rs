@@ -770,8 +770,8 @@ pub struct TriangleBlocks<K> {
     /// Whether any triangle of block b has a wrinkle line.
     block_has_line: Vec<bool>,
     columns: Vec<Vec<f64>>,
-    /// One past the largest vertex index used.
-    vertex_bound: usize,
+    /// Per block, the smallest vertex index its triangles use and one past the largest.
+    block_vertices: Vec<[u32; 2]>,
     kind: std::marker::PhantomData<K>,
 }
 
@@ -788,7 +788,7 @@ impl<K: BlockKernel> Default for TriangleBlocks<K> {
             wrinkle_line: Vec::new(),
             block_has_line: Vec::new(),
             columns: vec![Vec::new(); K::COLUMNS],
-            vertex_bound: 0,
+            block_vertices: Vec::new(),
             kind: std::marker::PhantomData,
         }
     }
@@ -819,7 +819,6 @@ impl<K: BlockKernel> TriangleBlocks<K> {
         self.wrinkle_line.push(if wrinkle_line { 1.0 } else { 0.0 });
         for (k, v) in vertices.into_iter().enumerate() {
             self.corner_vertices[k].push(v);
-            self.vertex_bound = self.vertex_bound.max(v as usize + 1);
         }
         for (column, value) in self.columns.iter_mut().zip(columns) {
             column.push(value);
@@ -848,10 +847,28 @@ impl<K: BlockKernel> TriangleBlocks<K> {
                 v.resize(padded, last);
             }
         }
+        self.block_vertices = (0..self.blocks())
+            .map(|b| {
+                let block = b * LANES..(b + 1) * LANES;
+                let corners = || self.corner_vertices.iter().flat_map(|c| &c[block.clone()]);
+                [
+                    corners().copied().min().unwrap_or(0),
+                    corners().map(|&v| v + 1).max().unwrap_or(0),
+                ]
+            })
+            .collect();
     }
 
     pub fn blocks(&self) -> usize {
         self.count.div_ceil(LANES)
+    }
+
+    /// The vertex indices blocks `blocks` use: from the smallest to one past the largest.
+    pub fn vertex_span(&self, blocks: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        let spans = &self.block_vertices[blocks];
+        let start = spans.iter().map(|s| s[0]).min().unwrap_or(0);
+        let end = spans.iter().map(|s| s[1]).max().unwrap_or(0);
+        start as usize..end.max(start) as usize
     }
 }
 
@@ -908,35 +925,57 @@ pub struct StepSummary {
 }
 
 /// Evaluates blocks `first_block..first_block + forces.len() / BLOCK_VALUES` of `triangles` at
-/// `positions`: their forces into `forces` (block layout, see [`force_index`]) and their
+/// `positions`, the positions of vertices `first_vertex..first_vertex + positions.len()`: their
+/// forces into `forces` (block layout, see [`force_index`]) and their
 /// stretch across the wrinkle line into `stretch_across` (one per triangle, from triangle
 /// `first_block·LANES`, padding left out) — for the triangles with a wrinkle line; the others'
 /// entries are left as they are (1 in a [`super::model::Scratch`]), and blocks without a line
 /// skip computing it.
 ///
 /// # Panics
-/// If `positions` is shorter than a vertex index the triangles use.
+/// If these blocks use a vertex outside `first_vertex..first_vertex + positions.len()`.
 pub fn evaluate_blocks<K: BlockKernel>(
     isa: InstructionSet,
     triangles: &TriangleBlocks<K>,
     first_block: usize,
     positions: &[nalgebra::Vector3<f64>],
+    first_vertex: usize,
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
+    let range = first_block..first_block + forces.len() / BLOCK_VALUES;
+    let span = triangles.vertex_span(range.clone());
+    assert!(
+        range.is_empty()
+            || (span.start >= first_vertex && span.end <= first_vertex + positions.len()),
+        "triangle blocks {range:?} use vertices {span:?}, outside the {} positions from {first_vertex}",
+        positions.len()
+    );
+    let at = Positions {
+        positions,
+        first_vertex,
+    };
     match isa {
         #[cfg(target_arch = "x86_64")]
         InstructionSet::Avx512 if InstructionSet::available().contains(&isa) => {
             // SAFETY: the processor has these features (checked just above).
-            unsafe { blocks_avx512(triangles, first_block, positions, forces, stretch_across) }
+            unsafe { blocks_avx512(triangles, first_block, at, forces, stretch_across) }
         }
         #[cfg(target_arch = "x86_64")]
         InstructionSet::Avx2 if InstructionSet::available().contains(&isa) => {
             // SAFETY: as above.
-            unsafe { blocks_avx2(triangles, first_block, positions, forces, stretch_across) }
+            unsafe { blocks_avx2(triangles, first_block, at, forces, stretch_across) }
         }
-        _ => blocks::<K, Lanes>(triangles, first_block, positions, forces, stretch_across),
+        _ => blocks::<K, Lanes>(triangles, first_block, at, forces, stretch_across),
     }
+}
+
+/// The positions of vertices `first_vertex..first_vertex + positions.len()`, m, which hold
+/// every vertex the blocks being evaluated use ([`evaluate_blocks`] asserts it).
+#[derive(Clone, Copy)]
+struct Positions<'a> {
+    positions: &'a [nalgebra::Vector3<f64>],
+    first_vertex: usize,
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -944,7 +983,7 @@ pub fn evaluate_blocks<K: BlockKernel>(
 fn blocks_avx512<K: BlockKernel>(
     triangles: &TriangleBlocks<K>,
     first_block: usize,
-    positions: &[nalgebra::Vector3<f64>],
+    positions: Positions<'_>,
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
@@ -956,7 +995,7 @@ fn blocks_avx512<K: BlockKernel>(
 fn blocks_avx2<K: BlockKernel>(
     triangles: &TriangleBlocks<K>,
     first_block: usize,
-    positions: &[nalgebra::Vector3<f64>],
+    positions: Positions<'_>,
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
@@ -967,20 +1006,16 @@ fn blocks_avx2<K: BlockKernel>(
 fn blocks<K: BlockKernel, W: Wide>(
     triangles: &TriangleBlocks<K>,
     first_block: usize,
-    positions: &[nalgebra::Vector3<f64>],
+    positions: Positions<'_>,
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
-    assert!(
-        triangles.vertex_bound <= positions.len(),
-        "a triangle indexes past the positions"
-    );
     let mut stiffest = W::splat(0.0);
     let mut knee = W::splat(0.0);
     for (i, out) in forces.chunks_exact_mut(BLOCK_VALUES).enumerate() {
         let base = (first_block + i) * LANES;
-        // SAFETY: every index pushed raised `vertex_bound` above it (padding repeats pushed
-        // indices), and vertex_bound ≤ positions.len() is asserted above.
+        // SAFETY: the block's vertices lie in `positions` (asserted by `evaluate_blocks`, the
+        // one caller; padding repeats pushed indices).
         let x = unsafe {
             [
                 gather::<W>(&triangles.corner_vertices[0], base, positions),
@@ -1029,14 +1064,10 @@ pub(crate) fn load<W: Wide>(values: &[f64], base: usize) -> W {
 /// One block's corner positions, by axis.
 ///
 /// # Safety
-/// Every vertex index in the block must be below `positions.len()` ([`blocks`] asserts that
-/// of all of them once, through `vertex_bound`).
+/// Every vertex index in the block must lie in `positions` ([`evaluate_blocks`] asserts that of
+/// all the blocks it evaluates, once).
 #[inline(always)]
-unsafe fn gather<W: Wide>(
-    vertices: &[u32],
-    base: usize,
-    positions: &[nalgebra::Vector3<f64>],
-) -> [W; 3] {
+unsafe fn gather<W: Wide>(vertices: &[u32], base: usize, positions: Positions<'_>) -> [W; 3] {
     let vertices: &[u32; LANES] = vertices[base..base + LANES]
         .try_into()
         .expect("a whole block");
@@ -1044,7 +1075,11 @@ unsafe fn gather<W: Wide>(
     for (l, &v) in vertices.iter().enumerate() {
         // SAFETY: v < positions.len() (the function's contract); the checks this skips cost a
         // compare and a branch per lane and corner in the hottest loop.
-        let p = unsafe { positions.get_unchecked(v as usize) };
+        let p = unsafe {
+            positions
+                .positions
+                .get_unchecked((v as usize).wrapping_sub(positions.first_vertex))
+        };
         axes[0][l] = p.x;
         axes[1][l] = p.y;
         axes[2][l] = p.z;

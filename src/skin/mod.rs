@@ -15,6 +15,7 @@
 
 pub mod advance;
 pub mod expressions;
+pub mod halves;
 pub mod implicit;
 pub mod kernel;
 pub mod lanes;

@@ -41,11 +41,12 @@
 //! the stiffest spring.
 
 use super::advance::{advance_blocks, CornerRows, VertexInputs};
+use super::halves::Halves;
 use super::kernel::{respond, StrainMode, TriangleResponse, TriangleRest};
 pub use super::lanes::StepSummary;
 use super::lanes::{
-    evaluate_blocks, force_index, InstructionSet, PrincipalBlocks, RosetteBlocks, BLOCK_VALUES,
-    LANES,
+    evaluate_blocks, force_index, BlockKernel, InstructionSet, PrincipalBlocks, RosetteBlocks,
+    TriangleBlocks, BLOCK_VALUES, LANES,
 };
 use super::material::MaterialTable;
 use crate::anatomy::Region;
@@ -82,6 +83,67 @@ pub struct ModelOptions {
 /// A chunk of vertices' positions and velocities, as the vertex pass hands them out.
 type VertexChunk<'a> = (&'a mut [Vector3<f64>], &'a mut [Vector3<f64>]);
 
+/// The parts of a block-laid-out force buffer and of the stretches that hold some rosette
+/// blocks and some principal ones.
+struct ForceViews<'a> {
+    rosette_forces: &'a mut [f64],
+    rosette_stretch: &'a mut [f64],
+    principal_forces: &'a mut [f64],
+    principal_stretch: &'a mut [f64],
+}
+
+impl<'a> ForceViews<'a> {
+    /// These views before rosette block `rosette` and principal block `principal` (counted from
+    /// the views' first), and from them on.
+    fn split_at(self, rosette: usize, principal: usize) -> (ForceViews<'a>, ForceViews<'a>) {
+        fn parts<'b>(
+            forces: &'b mut [f64],
+            stretch: &'b mut [f64],
+            blocks: usize,
+        ) -> [(&'b mut [f64], &'b mut [f64]); 2] {
+            let (f0, f1) = forces.split_at_mut(blocks * BLOCK_VALUES);
+            let (s0, s1) = stretch.split_at_mut((blocks * LANES).min(stretch.len()));
+            [(f0, s0), (f1, s1)]
+        }
+        let [(r0, rs0), (r1, rs1)] = parts(self.rosette_forces, self.rosette_stretch, rosette);
+        let [(p0, ps0), (p1, ps1)] =
+            parts(self.principal_forces, self.principal_stretch, principal);
+        (
+            ForceViews {
+                rosette_forces: r0,
+                rosette_stretch: rs0,
+                principal_forces: p0,
+                principal_stretch: ps0,
+            },
+            ForceViews {
+                rosette_forces: r1,
+                rosette_stretch: rs1,
+                principal_forces: p1,
+                principal_stretch: ps1,
+            },
+        )
+    }
+}
+
+/// Blocks of one kind's store from `first_block` (its first triangle in slot `first_slot +
+/// first_block·LANES`), with their forces and stretches.
+struct KindPart<'a, K> {
+    store: &'a TriangleBlocks<K>,
+    first_slot: usize,
+    first_block: usize,
+    forces: &'a mut [f64],
+    stretch: &'a mut [f64],
+}
+
+/// Two force passes' summaries as one. Max and logical or are exact and order-free, so
+/// reducing in any order is deterministic (and allocates nothing per step).
+fn combine(a: StepSummary, b: StepSummary) -> StepSummary {
+    StepSummary {
+        stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
+        past_knee: a.past_knee || b.past_knee,
+    }
+}
+
 /// The simulated skin: everything prepared at rest.
 pub struct SkinModel {
     pub rest_positions_m: Vec<Vector3<f64>>,
@@ -109,6 +171,8 @@ pub struct SkinModel {
     moving_vertex_blocks: usize,
     /// What evaluates the step ([`InstructionSet::best`] unless set otherwise).
     instruction_set: InstructionSet,
+    /// Where a large mesh's step splits in two ([`super::halves`]); `None` where it does not.
+    halves: Option<Halves>,
     /// `target_rest`, `target_root` and `tie_axis` by axis, for the vertex pass.
     spring_by_axis: [[Vec<f64>; 3]; 3],
     pub lumped_mass_kg: Vec<f64>,
@@ -224,6 +288,9 @@ pub struct Scratch {
     /// these are kept per step: the full responses are formed per recorded frame by
     /// [`SkinModel::responses`].
     forces_n: Vec<f64>,
+    /// Where a step in halves writes the new forces while the vertex passes still read the old
+    /// (then the two swap); empty for a model that does not split.
+    next_forces_n: Vec<f64>,
     /// Each triangle's stretch ratio across its wrinkle line (what the bulge height uses); 1,
     /// and not evaluated, where a triangle has no wrinkle line (and so no band to bulge).
     pub stretch_across: Vec<f64>,
@@ -555,10 +622,11 @@ impl SkinModel {
                 class as u32
             })
             .collect();
-        SkinModel {
+        let mut model = SkinModel {
             moving_vertex_blocks: block_moves.iter().filter(|&&moves| moves).count(),
             block_moves,
             instruction_set: InstructionSet::best(),
+            halves: None,
             spring_by_axis,
             soft_limit_slot,
             stiff_limit_slot,
@@ -593,13 +661,35 @@ impl SkinModel {
             damping_times_s,
             damping_class,
             mass_model,
-        }
+        };
+        model.split_step(true);
+        model
     }
 
     /// Evaluates the step with `isa` from now on (one of [`InstructionSet::available`]; the
     /// results are the same bits whichever, which `tests/lanes.rs` checks).
     pub fn set_instruction_set(&mut self, isa: InstructionSet) {
         self.instruction_set = isa;
+    }
+
+    /// Whether a large mesh steps in two halves that do not wait for each other
+    /// ([`super::halves`]; on where the mesh allows it). Off, it steps in separate parallel
+    /// passes: the same bits, which `tests/expressions.rs` checks.
+    pub fn split_step(&mut self, split: bool) {
+        self.halves = if split && self.triangle_rest.len() >= PARALLEL_FROM {
+            Halves::new(
+                &self.rosette_blocks,
+                &self.principal_blocks,
+                self.corner_rows.blocks(),
+            )
+        } else {
+            None
+        };
+    }
+
+    /// Where the step splits, if it does.
+    pub fn halves(&self) -> Option<Halves> {
+        self.halves
     }
 
     pub fn vertex_count(&self) -> usize {
@@ -617,6 +707,11 @@ impl SkinModel {
         Scratch {
             // A last block of zeros, never written, is what padded corner rows read.
             forces_n: vec![0.0; self.force_positions() * 9 + BLOCK_VALUES],
+            next_forces_n: if self.halves.is_some() {
+                vec![0.0; self.force_positions() * 9 + BLOCK_VALUES]
+            } else {
+                Vec::new()
+            },
             stretch_across: vec![1.0; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
             class_damping_factor: vec![1.0; self.damping_times_s.len()],
@@ -635,105 +730,137 @@ impl SkinModel {
     /// tangent modulus in effect, Pa, and whether any triangle is past its knee — exact maxima,
     /// so the thread count cannot change them.
     pub fn respond_into(&self, positions: &[Vector3<f64>], scratch: &mut Scratch) -> StepSummary {
-        let rosettes = self.rosette_blocks.count;
-        let (rosette_forces, other_forces) = scratch
-            .forces_n
-            .split_at_mut(self.rosette_blocks.blocks() * BLOCK_VALUES);
-        // The last block, of zeros, is what padded corner rows read: never written.
-        let other_forces = &mut other_forces[..self.principal_blocks.blocks() * BLOCK_VALUES];
-        let (rosette_stretch, other_stretch) = scratch.stretch_across.split_at_mut(rosettes);
-        let isa = self.instruction_set;
-        // Triangles `first_slot + i·CHUNK ..` one at a time, by the scalar kernel.
-        let one_by_one = |first_slot: usize| {
-            move |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
-                let mut summary = StepSummary::default();
-                for (k, s) in stretch.iter_mut().enumerate() {
-                    let slot = first_slot + i * CHUNK + k;
-                    let t = self.triangle_vertices[slot];
-                    let x = [
-                        positions[t[0] as usize],
-                        positions[t[1] as usize],
-                        positions[t[2] as usize],
-                    ];
-                    let response = respond(&self.triangle_rest[slot], &x);
-                    for (corner, f) in response.forces_n.iter().enumerate() {
-                        for axis in 0..3 {
-                            forces[force_index(k, corner, axis)] = f[axis];
-                        }
-                    }
-                    if self.triangle_band_m[slot] > 0.0 {
-                        *s = response.stretch_across;
-                    }
-                    summary.stiffest_modulus_pa =
-                        summary.stiffest_modulus_pa.max(response.stiffness_pa);
-                    summary.past_knee |= response.past_knee;
-                }
-                summary
-            }
-        };
-        let rosette_chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
-            if isa == InstructionSet::Scalar {
-                return one_by_one(0)((i, (forces, stretch)));
-            }
-            let first_block = i * (CHUNK / LANES);
-            evaluate_blocks(
-                isa,
-                &self.rosette_blocks,
-                first_block,
-                positions,
-                forces,
-                stretch,
-            )
-        };
-        let other_chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
-            if isa == InstructionSet::Scalar {
-                return one_by_one(rosettes)((i, (forces, stretch)));
-            }
-            let first_block = i * (CHUNK / LANES);
-            evaluate_blocks(
-                isa,
-                &self.principal_blocks,
-                first_block,
-                positions,
-                forces,
-                stretch,
-            )
-        };
-        // Max and logical or are exact and order-free, so reducing in any order is deterministic
-        // (and allocates nothing per step).
-        let combine = |a: StepSummary, b: StepSummary| StepSummary {
-            stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
-            past_knee: a.past_knee || b.past_knee,
-        };
-        let chunk_values = CHUNK * 9;
-        if self.triangle_rest.len() >= PARALLEL_FROM {
-            let rosette = rosette_forces
-                .par_chunks_mut(chunk_values)
-                .zip(rosette_stretch.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(rosette_chunk)
-                .reduce(StepSummary::default, combine);
-            let other = other_forces
-                .par_chunks_mut(chunk_values)
-                .zip(other_stretch.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(other_chunk)
-                .reduce(StepSummary::default, combine);
-            combine(rosette, other)
-        } else {
-            let rosette = rosette_forces
-                .chunks_mut(chunk_values)
-                .zip(rosette_stretch.chunks_mut(CHUNK))
-                .enumerate()
-                .map(rosette_chunk)
-                .fold(StepSummary::default(), combine);
-            other_forces
-                .chunks_mut(chunk_values)
-                .zip(other_stretch.chunks_mut(CHUNK))
-                .enumerate()
-                .map(other_chunk)
-                .fold(rosette, combine)
+        let views = self.force_views(&mut scratch.forces_n, &mut scratch.stretch_across);
+        let parallel = self.triangle_rest.len() >= PARALLEL_FROM;
+        self.respond_views(views, [0, 0], positions, 0, parallel)
+    }
+
+    /// The rosette and principal parts of a force buffer and of the stretches (the padding
+    /// block of zeros left out: padded corner rows read it, nothing writes it).
+    fn force_views<'a>(&self, forces: &'a mut [f64], stretch: &'a mut [f64]) -> ForceViews<'a> {
+        let (rosette_forces, principal_forces) =
+            forces.split_at_mut(self.rosette_blocks.blocks() * BLOCK_VALUES);
+        let (rosette_stretch, principal_stretch) = stretch.split_at_mut(self.rosette_blocks.count);
+        ForceViews {
+            rosette_forces,
+            rosette_stretch,
+            principal_forces: &mut principal_forces
+                [..self.principal_blocks.blocks() * BLOCK_VALUES],
+            principal_stretch,
         }
+    }
+
+    /// Evaluates the triangles `views` hold — rosette blocks from `first_blocks[0]` and
+    /// principal ones from `first_blocks[1]` — at `positions`, the positions of vertices
+    /// `first_vertex..`.
+    fn respond_views(
+        &self,
+        views: ForceViews<'_>,
+        first_blocks: [usize; 2],
+        positions: &[Vector3<f64>],
+        first_vertex: usize,
+        parallel: bool,
+    ) -> StepSummary {
+        let rosette = KindPart {
+            store: &self.rosette_blocks,
+            first_slot: 0,
+            first_block: first_blocks[0],
+            forces: views.rosette_forces,
+            stretch: views.rosette_stretch,
+        };
+        let principal = KindPart {
+            store: &self.principal_blocks,
+            first_slot: self.rosette_blocks.count,
+            first_block: first_blocks[1],
+            forces: views.principal_forces,
+            stretch: views.principal_stretch,
+        };
+        let rosette = self.respond_part(rosette, positions, first_vertex, parallel);
+        let principal = self.respond_part(principal, positions, first_vertex, parallel);
+        combine(rosette, principal)
+    }
+
+    /// Evaluates one kind's blocks (fixed slots, in parallel when asked, [`LANES`] triangles at
+    /// a time, or one at a time by the scalar reference).
+    fn respond_part<K: BlockKernel + Sync>(
+        &self,
+        part: KindPart<'_, K>,
+        positions: &[Vector3<f64>],
+        first_vertex: usize,
+        parallel: bool,
+    ) -> StepSummary {
+        if part.forces.is_empty() {
+            return StepSummary::default();
+        }
+        let isa = self.instruction_set;
+        let chunk = |(i, (forces, stretch)): (usize, (&mut [f64], &mut [f64]))| {
+            let first_block = part.first_block + i * (CHUNK / LANES);
+            if isa == InstructionSet::Scalar {
+                let first_slot = part.first_slot + first_block * LANES;
+                return self.respond_one_by_one(
+                    first_slot,
+                    positions,
+                    first_vertex,
+                    forces,
+                    stretch,
+                );
+            }
+            evaluate_blocks(
+                isa,
+                part.store,
+                first_block,
+                positions,
+                first_vertex,
+                forces,
+                stretch,
+            )
+        };
+        let chunk_values = CHUNK / LANES * BLOCK_VALUES;
+        if parallel {
+            part.forces
+                .par_chunks_mut(chunk_values)
+                .zip(part.stretch.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(chunk)
+                .reduce(StepSummary::default, combine)
+        } else {
+            part.forces
+                .chunks_mut(chunk_values)
+                .zip(part.stretch.chunks_mut(CHUNK))
+                .enumerate()
+                .map(chunk)
+                .fold(StepSummary::default(), combine)
+        }
+    }
+
+    /// The scalar reference for the triangles in slots `first_slot..` (as many as `stretch`
+    /// holds), into block-laid-out `forces`.
+    fn respond_one_by_one(
+        &self,
+        first_slot: usize,
+        positions: &[Vector3<f64>],
+        first_vertex: usize,
+        forces: &mut [f64],
+        stretch: &mut [f64],
+    ) -> StepSummary {
+        let mut summary = StepSummary::default();
+        for (k, s) in stretch.iter_mut().enumerate() {
+            let slot = first_slot + k;
+            let t = self.triangle_vertices[slot];
+            let x = t.map(|v| positions[v as usize - first_vertex]);
+            let response = respond(&self.triangle_rest[slot], &x);
+            for (corner, f) in response.forces_n.iter().enumerate() {
+                for axis in 0..3 {
+                    forces[force_index(k, corner, axis)] = f[axis];
+                }
+            }
+            if self.triangle_band_m[slot] > 0.0 {
+                *s = response.stretch_across;
+            }
+            summary.stiffest_modulus_pa = summary.stiffest_modulus_pa.max(response.stiffness_pa);
+            summary.past_knee |= response.past_knee;
+        }
+        summary
     }
 
     /// Every triangle's full response (strains, stresses, forces) at `positions`, by slot.
@@ -821,6 +948,13 @@ impl SkinModel {
     /// The internal (membrane) force on vertex j from the responses in `scratch`, N.
     #[inline]
     pub fn internal_force(&self, j: usize, scratch: &Scratch) -> Vector3<f64> {
+        self.internal_force_from(j, &scratch.forces_n)
+    }
+
+    /// The internal force on vertex j from block-laid-out triangle forces, N: its corners'
+    /// forces summed in mesh order.
+    #[inline]
+    fn internal_force_from(&self, j: usize, forces: &[f64]) -> Vector3<f64> {
         let (a, b) = (
             self.incidence_offsets[j] as usize,
             self.incidence_offsets[j + 1] as usize,
@@ -828,7 +962,6 @@ impl SkinModel {
         let mut f = Vector3::zeros();
         for &start in &self.incidence_force[a..b] {
             let start = start as usize;
-            let forces = &scratch.forces_n;
             f += Vector3::new(
                 forces[start],
                 forces[start + LANES],
@@ -871,27 +1004,16 @@ impl SkinModel {
             }
             scratch.damping_step_s = dt_s;
         }
-        let scratch_ref = &*scratch;
-        let advance = |(j, (x, v)): (usize, (&mut Vector3<f64>, &mut Vector3<f64>))| {
-            let mass = self.lumped_mass_kg[j];
-            if mass <= 0.0 {
-                return;
-            }
-            let internal = self.internal_force(j, scratch_ref);
-            let external = self.spring_force(j, *x, contractions);
-            let acceleration = match self.mass_model {
-                MassModel::Lumped => (internal + external) / mass,
-                MassModel::Paper => {
-                    internal / self.internal_mass_kg[j] + external / self.external_mass_kg[j]
-                }
-            };
-            *v += acceleration * dt_s;
-            *v *= scratch_ref.damping_factor[j];
-            *x += *v * dt_s;
-        };
+        let Scratch {
+            forces_n,
+            next_forces_n,
+            stretch_across,
+            damping_factor,
+            ..
+        } = scratch;
         let inputs = VertexInputs {
             rows: &self.corner_rows,
-            forces_n: &scratch_ref.forces_n,
+            forces_n,
             lumped_mass_kg: &self.lumped_mass_kg,
             block_moves: &self.block_moves,
             internal_mass_kg: &self.internal_mass_kg,
@@ -903,22 +1025,70 @@ impl SkinModel {
             target_muscle: &self.target_muscle,
             tie_axis: &self.spring_by_axis[2],
             shear_to_normal: SHEAR_TO_NORMAL,
-            damping_factor: &scratch_ref.damping_factor,
+            damping_factor,
             contractions,
             dt_s,
         };
+        let parallel = self.moving_vertex_blocks * LANES >= PARALLEL_FROM / 2;
+        let (positions, velocities) = (&mut state.positions_m, &mut state.velocities_m_s);
+        let Some(halves) = self.halves.filter(|_| parallel) else {
+            self.advance_vertices(&inputs, 0, positions, velocities, parallel);
+            return self.respond_into(&state.positions_m, scratch);
+        };
+        // The halves read the old forces through `inputs` and write the new ones here (sized
+        // here once if the scratch predates the split).
+        next_forces_n.resize(forces_n.len(), 0.0);
+        let views = self.force_views(next_forces_n, stretch_across);
+        let (first, rest) = views.split_at(halves.rosette[0], halves.principal[0]);
+        let (seam, second) = rest.split_at(
+            halves.rosette[1] - halves.rosette[0],
+            halves.principal[1] - halves.principal[0],
+        );
+        let split = halves.second_vertex_block * LANES;
+        let (x_first, x_second) = positions.split_at_mut(split);
+        let (v_first, v_second) = velocities.split_at_mut(split);
+        let (summary_first, summary_second) = rayon::join(
+            || {
+                self.advance_vertices(&inputs, 0, x_first, v_first, true);
+                self.respond_views(first, [0, 0], x_first, 0, true)
+            },
+            || {
+                self.advance_vertices(&inputs, split, x_second, v_second, true);
+                let firsts = [halves.rosette[1], halves.principal[1]];
+                self.respond_views(second, firsts, x_second, split, true)
+            },
+        );
+        let seam_firsts = [halves.rosette[0], halves.principal[0]];
+        let summary_seam = self.respond_views(seam, seam_firsts, positions, 0, false);
+        std::mem::swap(forces_n, next_forces_n);
+        combine(combine(summary_first, summary_second), summary_seam)
+    }
+
+    /// Moves vertices `first_vertex..` (a multiple of [`LANES`]; `positions` and `velocities`
+    /// hold them) by the forces `inputs` holds: whole blocks in lanes, the vertices past the
+    /// last whole block (and every vertex, for the scalar reference) one at a time.
+    fn advance_vertices(
+        &self,
+        inputs: &VertexInputs<'_>,
+        first_vertex: usize,
+        positions: &mut [Vector3<f64>],
+        velocities: &mut [Vector3<f64>],
+        parallel: bool,
+    ) {
         let isa = self.instruction_set;
         let in_lanes = if isa == InstructionSet::Scalar {
             0
         } else {
-            self.corner_rows.blocks() * LANES
-        };
-        let (x_lanes, x_tail) = state.positions_m.split_at_mut(in_lanes);
-        let (v_lanes, v_tail) = state.velocities_m_s.split_at_mut(in_lanes);
+            (self.corner_rows.blocks() * LANES).saturating_sub(first_vertex)
+        }
+        .min(positions.len());
+        let (x_lanes, x_tail) = positions.split_at_mut(in_lanes);
+        let (v_lanes, v_tail) = velocities.split_at_mut(in_lanes);
+        let first_block = first_vertex / LANES;
         let blocks = |(i, (x, v)): (usize, VertexChunk<'_>)| {
-            advance_blocks(isa, &inputs, i * (CHUNK / LANES), x, v)
+            advance_blocks(isa, inputs, first_block + i * (CHUNK / LANES), x, v)
         };
-        if self.moving_vertex_blocks * LANES >= PARALLEL_FROM / 2 {
+        if parallel {
             x_lanes
                 .par_chunks_mut(CHUNK)
                 .zip(v_lanes.par_chunks_mut(CHUNK))
@@ -931,12 +1101,35 @@ impl SkinModel {
                 .enumerate()
                 .for_each(blocks);
         }
-        x_tail
-            .iter_mut()
-            .zip(v_tail.iter_mut())
-            .enumerate()
-            .for_each(|(k, xv)| advance((in_lanes + k, xv)));
-        self.respond_into(&state.positions_m, scratch)
+        let first_in_tail = first_vertex + in_lanes;
+        for (k, (x, v)) in x_tail.iter_mut().zip(v_tail).enumerate() {
+            self.advance_one(inputs, first_in_tail + k, x, v);
+        }
+    }
+
+    /// The scalar reference's move of vertex j.
+    fn advance_one(
+        &self,
+        inputs: &VertexInputs<'_>,
+        j: usize,
+        x: &mut Vector3<f64>,
+        v: &mut Vector3<f64>,
+    ) {
+        let mass = self.lumped_mass_kg[j];
+        if mass <= 0.0 {
+            return;
+        }
+        let internal = self.internal_force_from(j, inputs.forces_n);
+        let external = self.spring_force(j, *x, inputs.contractions);
+        let acceleration = match self.mass_model {
+            MassModel::Lumped => (internal + external) / mass,
+            MassModel::Paper => {
+                internal / self.internal_mass_kg[j] + external / self.external_mass_kg[j]
+            }
+        };
+        *v += acceleration * inputs.dt_s;
+        *v *= inputs.damping_factor[j];
+        *x += *v * inputs.dt_s;
     }
 
     /// The force on every vertex at `positions` (membrane + springs), N, into `out`; `scratch`
