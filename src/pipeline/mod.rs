@@ -25,6 +25,7 @@ use crate::record::{
     CanonicalEncode, CanonicalWriter, InputAttachment, RunLog, Sha256Digest, StageLog, ViewMessage,
 };
 use crate::scene::Scene;
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
@@ -91,16 +92,33 @@ pub fn record_stage<T: CanonicalEncode, E>(
     inputs: Vec<StageInput>,
     stage_fn: impl FnOnce() -> Result<StageResult<T>, E>,
 ) -> Result<T, E> {
+    let started = Instant::now();
+    let result = stage_fn();
+    let computed_s = started.elapsed().as_secs_f64();
+    record_finished_stage(log, stage, instance, parameters, inputs, result, computed_s)
+}
+
+/// [`record_stage`] for a stage already run (in `computed_s` seconds): stages that do not
+/// depend on each other run side by side and are recorded in their fixed order.
+pub fn record_finished_stage<T: CanonicalEncode, E>(
+    log: &mut RunLog,
+    stage: StageId,
+    instance: Option<&str>,
+    parameters: Vec<u8>,
+    inputs: Vec<StageInput>,
+    result: Result<StageResult<T>, E>,
+    computed_s: f64,
+) -> Result<T, E> {
     let key = stage_key(
         &stage_name(stage, instance),
         stage.version(),
         &parameters,
         &inputs,
     );
-    let started = Instant::now();
-    let result = stage_fn()?;
+    let result = result?;
+    let encoding = Instant::now();
     let canonical_output = result.output.canonical_bytes();
-    let wall_s = started.elapsed().as_secs_f64();
+    let wall_s = computed_s + encoding.elapsed().as_secs_f64();
     log.stages.push(StageLog {
         record: StageRecord {
             stage,
@@ -320,43 +338,54 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
     )?;
     let mut expression_outputs = Vec::new();
     if let Some(plan) = &scene.expressions {
-        for expression in &plan.expressions {
-            let peaks = expression.peak_contractions(&muscles.muscles);
-            let active = crate::skin::active_vertices(
-                &face.mesh.vertex_positions_m,
-                &muscles.ties,
-                &peaks,
-                plan.settings.active_margin_m,
-            );
-            let model = crate::skin::SkinModel::new(
-                &face.mesh,
-                &anatomy.vertex_regions,
-                &muscles,
-                &scene.materials,
-                crate::skin::ModelOptions {
-                    strain_model: plan.settings.strain_model,
-                    mass_model: plan.settings.mass_model,
-                    min_step_s: plan.settings.min_step_s,
-                },
-                Some(&active),
-            );
+        // Each expression is a simulation of its own on the same face: they run side by side
+        // (each is deterministic) and are recorded in the scene's order; the first to fail, in
+        // that order, is the error.
+        let simulated: Vec<_> = plan
+            .expressions
+            .par_iter()
+            .map(|expression| {
+                let peaks = expression.peak_contractions(&muscles.muscles);
+                let active = crate::skin::active_vertices(
+                    &face.mesh.vertex_positions_m,
+                    &muscles.ties,
+                    &peaks,
+                    plan.settings.active_margin_m,
+                );
+                let model = crate::skin::SkinModel::new(
+                    &face.mesh,
+                    &anatomy.vertex_regions,
+                    &muscles,
+                    &scene.materials,
+                    crate::skin::ModelOptions {
+                        strain_model: plan.settings.strain_model,
+                        mass_model: plan.settings.mass_model,
+                        min_step_s: plan.settings.min_step_s,
+                    },
+                    Some(&active),
+                );
+                let started = Instant::now();
+                let result = expressions::run_expression_stage(
+                    &model, &face.mesh, &muscles, expression, plan,
+                );
+                (result, started.elapsed().as_secs_f64())
+            })
+            .collect();
+        for (expression, (result, computed_s)) in plan.expressions.iter().zip(simulated) {
             let inputs = vec![
                 stage_input(&log, StageId::Face),
                 stage_input(&log, StageId::Anatomy),
                 stage_input(&log, StageId::Muscles),
                 file_input(&log, "expressions.library"),
             ];
-            let output = record_stage(
+            let output = record_finished_stage(
                 &mut log,
                 StageId::Expressions,
                 Some(&expression.name),
                 expressions::expression_parameters_bytes(expression, plan, &scene.materials),
                 inputs,
-                || {
-                    expressions::run_expression_stage(
-                        &model, &face.mesh, &muscles, expression, plan,
-                    )
-                },
+                result,
+                computed_s,
             )?;
             expression_outputs.push(output);
         }
