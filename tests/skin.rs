@@ -503,3 +503,158 @@ fn a_crushed_principal_triangle_has_finite_forces_continuous_at_the_crush_floor(
     );
     assert!(crushed.signum() == above.signum());
 }
+
+/// The two-phase law's stress at strain `e`, Pa: E1 to the knee, E2 past it, κ-scaled in
+/// compression (the law as the material table states it, written out here).
+fn textbook_stress(m: &Material, e: f64) -> f64 {
+    let a = e.abs();
+    let t = m.transition_strain;
+    let s = if a <= t {
+        m.e1_pa * a
+    } else {
+        m.e1_pa * t + m.e2_pa * (a - t)
+    };
+    if e >= 0.0 {
+        s
+    } else {
+        -m.compression_factor * s
+    }
+}
+
+/// The law's tangent modulus at strain `e`, Pa.
+fn textbook_tangent(m: &Material, e: f64) -> f64 {
+    let k = if e.abs() <= m.transition_strain {
+        m.e1_pa
+    } else {
+        m.e2_pa
+    };
+    if e >= 0.0 {
+        k
+    } else {
+        m.compression_factor * k
+    }
+}
+
+/// The corner forces of a triangle by the textbook, N: the rosette through nalgebra's
+/// eigen-decomposition of E = ½(FᵀF − I) and S = Σ σ(λᵢ)·vᵢvᵢᵀ, f = −h·A₀·F·S·D⁻ᵀ; the
+/// principal measure as −∂/∂x of h·A₀·[w(λ − 1) + w(1/λ − 1)], λ = |P′Q′|/|PQ| (continued as its
+/// tangent parabola below the crush floor), the end forces shared by the ratios along the edges.
+fn textbook_forces(rest: &TriangleRest, m: &Material, x: &[Vector3<f64>; 3]) -> [Vector3<f64>; 3] {
+    let volume = rest.thickness_m * rest.rest_area_m2;
+    match rest.mode {
+        skinage::skin::StrainMode::Rosette { rest_inverse } => {
+            let edges = nalgebra::Matrix3x2::from_columns(&[x[1] - x[0], x[2] - x[0]]);
+            let f = edges * rest_inverse;
+            let e = (f.transpose() * f - nalgebra::Matrix2::identity()) * 0.5;
+            let eigen = nalgebra::SymmetricEigen::new(e);
+            let mut s = nalgebra::Matrix2::zeros();
+            for i in 0..2 {
+                let v = eigen.eigenvectors.column(i);
+                s += v * v.transpose() * textbook_stress(m, eigen.eigenvalues[i]);
+            }
+            let corners = -(f * s * rest_inverse.transpose()) * volume;
+            let (f1, f2) = (
+                corners.column(0).into_owned(),
+                corners.column(1).into_owned(),
+            );
+            [-(f1 + f2), f1, f2]
+        }
+        skinage::skin::StrainMode::Principal {
+            ends,
+            rest_segment_m,
+        } => {
+            let end = |(k, r): (u8, f64)| {
+                let k = k as usize;
+                x[k] + (x[(k + 1) % 3] - x[k]) * r
+            };
+            let segment = end(ends[1]) - end(ends[0]);
+            let stretch = segment.norm() / rest_segment_m;
+            let slope =
+                |l: f64| textbook_stress(m, l - 1.0) - textbook_stress(m, 1.0 / l - 1.0) / (l * l);
+            let floor = skinage::skin::kernel::CRUSH_STRETCH;
+            let dw = if stretch >= floor {
+                slope(stretch)
+            } else {
+                let curvature = textbook_tangent(m, floor - 1.0)
+                    + textbook_tangent(m, 1.0 / floor - 1.0) / floor.powi(4)
+                    + 2.0 * textbook_stress(m, 1.0 / floor - 1.0) / floor.powi(3);
+                slope(floor) + curvature * (stretch - floor)
+            };
+            let pull = segment.normalize() * (volume * dw / rest_segment_m);
+            let mut forces = [Vector3::zeros(); 3];
+            for ((k, r), sign) in [(ends[0], 1.0), (ends[1], -1.0)] {
+                let k = k as usize;
+                forces[k] += pull * (sign * (1.0 - r));
+                forces[(k + 1) % 3] += pull * (sign * r);
+            }
+            forces
+        }
+    }
+}
+
+/// Both kernels (the lanes' arithmetic, with its own eigen-decomposition and per-lane selects)
+/// agree with the textbook evaluation to rounding: 1e-12 of the largest force, over 400 random
+/// triangles of each kind stretched and compressed through and past the knee, sheared, rotated
+/// out of plane, and (principal) crushed below the floor. A 1e-6 relative error in the shear
+/// stress or in dW/dλ fails it.
+#[test]
+fn both_kernels_agree_with_a_textbook_evaluation_to_rounding() {
+    let m = material();
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut uniform = move |lo: f64, hi: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut worst = [0.0f64; 2];
+    for case in 0..800 {
+        let principal = case % 2 == 1;
+        let p = [
+            Vector3::zeros(),
+            Vector3::new(uniform(0.5, 1.5), uniform(-0.3, 0.3), 0.0) * 1e-3,
+            Vector3::new(uniform(-0.3, 0.7), uniform(0.5, 1.5), 0.0) * 1e-3,
+        ];
+        let angle = uniform(0.0, std::f64::consts::PI);
+        let direction = principal.then(|| Vector3::new(angle.cos(), angle.sin(), 0.0));
+        let Some(rest) = TriangleRest::new(p, &m, direction) else {
+            continue;
+        };
+        assert_eq!(
+            matches!(rest.mode, skinage::skin::StrainMode::Principal { .. }),
+            principal
+        );
+        // A stretch along a random axis from 0.2 (crushed) to 1.8 (far past the knee), a shear,
+        // then a rotation out of the plane.
+        let (along, across) = (uniform(0.2, 1.8), uniform(0.2, 1.8));
+        let shear = uniform(-0.4, 0.4);
+        let theta = uniform(0.0, std::f64::consts::PI);
+        let (c, s) = (theta.cos(), theta.sin());
+        let stretch = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+            * Matrix3::new(along, shear, 0.0, 0.0, across, 0.0, 0.0, 0.0, 1.0)
+            * Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0);
+        let tilt =
+            nalgebra::Rotation3::from_euler_angles(uniform(-1.0, 1.0), uniform(-1.0, 1.0), 0.0);
+        let x = p.map(|q| tilt * (stretch * q) + Vector3::new(0.01, -0.02, 0.03));
+        let kernel = respond(&rest, &x).forces_n;
+        let textbook = textbook_forces(&rest, &m, &x);
+        let scale = textbook.iter().map(|f| f.norm()).fold(0.0, f64::max);
+        assert!(scale > 0.0, "case {case}: no force");
+        let error = kernel
+            .iter()
+            .zip(&textbook)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max)
+            / scale;
+        worst[principal as usize] = worst[principal as usize].max(error);
+        assert!(
+            error <= 1e-12,
+            "case {case} ({}): {kernel:?} vs {textbook:?}, relative {error:e}",
+            if principal { "principal" } else { "rosette" }
+        );
+    }
+    eprintln!(
+        "largest relative difference: rosette {:e}, principal {:e}",
+        worst[0], worst[1]
+    );
+}
