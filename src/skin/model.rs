@@ -1031,7 +1031,10 @@ impl SkinModel {
         };
         let parallel = self.moving_vertex_blocks * LANES >= PARALLEL_FROM / 2;
         let (positions, velocities) = (&mut state.positions_m, &mut state.velocities_m_s);
-        let Some(halves) = self.halves.filter(|_| parallel) else {
+        // On one thread the halves would only run one after the other, through a second force
+        // buffer that the plain step does without.
+        let two_threads = rayon::current_num_threads() > 1;
+        let Some(halves) = self.halves.filter(|_| parallel && two_threads) else {
             self.advance_vertices(&inputs, 0, positions, velocities, parallel);
             return self.respond_into(&state.positions_m, scratch);
         };
