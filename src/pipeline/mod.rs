@@ -336,41 +336,59 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
         muscles_inputs,
         || anatomy::run_muscles_stage(&anatomy, &face.mesh, &layers),
     )?;
+    // The expressions and the life (stage `plasticity`, which simulates cycles of its own) need
+    // only the face, its anatomy and its muscles: they are simulations of their own, each
+    // deterministic, so they run side by side and are recorded in the pipeline's order. The
+    // first to fail, in that order, is the error.
+    let simulate_expression = |plan: &crate::scene::ExpressionPlan, expression| {
+        let peaks = crate::skin::Expression::peak_contractions(expression, &muscles.muscles);
+        let active = crate::skin::active_vertices(
+            &face.mesh.vertex_positions_m,
+            &muscles.ties,
+            &peaks,
+            plan.settings.active_margin_m,
+        );
+        let model = crate::skin::SkinModel::new(
+            &face.mesh,
+            &anatomy.vertex_regions,
+            &muscles,
+            &scene.materials,
+            crate::skin::ModelOptions {
+                strain_model: plan.settings.strain_model,
+                mass_model: plan.settings.mass_model,
+                min_step_s: plan.settings.min_step_s,
+            },
+            Some(&active),
+        );
+        let started = Instant::now();
+        let result =
+            expressions::run_expression_stage(&model, &face.mesh, &muscles, expression, plan);
+        (result, started.elapsed().as_secs_f64())
+    };
+    let simulate_life = |plan| {
+        let started = Instant::now();
+        let result = plasticity::run_plasticity_stage(
+            &face.mesh,
+            &anatomy,
+            &muscles,
+            &scene.materials,
+            plan,
+        );
+        (result, started.elapsed().as_secs_f64())
+    };
+    let (simulated, life) = rayon::join(
+        || match &scene.expressions {
+            Some(plan) => plan
+                .expressions
+                .par_iter()
+                .map(|expression| simulate_expression(plan, expression))
+                .collect(),
+            None => Vec::new(),
+        },
+        || scene.aging.as_ref().map(simulate_life),
+    );
     let mut expression_outputs = Vec::new();
     if let Some(plan) = &scene.expressions {
-        // Each expression is a simulation of its own on the same face: they run side by side
-        // (each is deterministic) and are recorded in the scene's order; the first to fail, in
-        // that order, is the error.
-        let simulated: Vec<_> = plan
-            .expressions
-            .par_iter()
-            .map(|expression| {
-                let peaks = expression.peak_contractions(&muscles.muscles);
-                let active = crate::skin::active_vertices(
-                    &face.mesh.vertex_positions_m,
-                    &muscles.ties,
-                    &peaks,
-                    plan.settings.active_margin_m,
-                );
-                let model = crate::skin::SkinModel::new(
-                    &face.mesh,
-                    &anatomy.vertex_regions,
-                    &muscles,
-                    &scene.materials,
-                    crate::skin::ModelOptions {
-                        strain_model: plan.settings.strain_model,
-                        mass_model: plan.settings.mass_model,
-                        min_step_s: plan.settings.min_step_s,
-                    },
-                    Some(&active),
-                );
-                let started = Instant::now();
-                let result = expressions::run_expression_stage(
-                    &model, &face.mesh, &muscles, expression, plan,
-                );
-                (result, started.elapsed().as_secs_f64())
-            })
-            .collect();
         for (expression, (result, computed_s)) in plan.expressions.iter().zip(simulated) {
             let inputs = vec![
                 stage_input(&log, StageId::Face),
@@ -390,9 +408,8 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             expression_outputs.push(output);
         }
     }
-    let plasticity = match &scene.aging {
-        None => None,
-        Some(plan) => {
+    let plasticity = match (&scene.aging, life) {
+        (Some(plan), Some((result, computed_s))) => {
             let inputs = vec![
                 stage_input(&log, StageId::Face),
                 stage_input(&log, StageId::Anatomy),
@@ -400,21 +417,14 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
                 file_input(&log, "aging.library"),
                 file_input(&log, "aging.trends"),
             ];
-            let life = record_stage(
+            let life = record_finished_stage(
                 &mut log,
                 StageId::Plasticity,
                 None,
                 plasticity::plasticity_parameters_bytes(plan, &scene.materials),
                 inputs,
-                || {
-                    plasticity::run_plasticity_stage(
-                        &face.mesh,
-                        &anatomy,
-                        &muscles,
-                        &scene.materials,
-                        plan,
-                    )
-                },
+                result,
+                computed_s,
             )?;
             // One record per age, derived from the life: a hash per age to check and diff.
             for age in &life.ages {
@@ -442,6 +452,7 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             }
             Some(life)
         }
+        _ => None,
     };
     let rendered = match (&scene.render, &plasticity) {
         (Some(plan), Some(life)) => {
