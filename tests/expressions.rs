@@ -874,6 +874,13 @@ fn the_step_in_halves_gives_the_bits_of_the_plain_step() {
         halves.rosette[0] > 0 && halves.principal[0] > 0,
         "{halves:?}"
     );
+    // The seam is one row of cells: under 1 % of the blocks.
+    let seam = halves.rosette[1] - halves.rosette[0] + halves.principal[1] - halves.principal[0];
+    let blocks = model.triangle_rest.len().div_ceil(8);
+    assert!(
+        seam > 0 && 100 * seam < blocks,
+        "{seam} seam blocks of {blocks}"
+    );
     let mut start = model.rest_state();
     for (k, x) in start.positions_m.iter_mut().enumerate() {
         let phase = 12.9898 * k as f64;
