@@ -64,6 +64,9 @@ pub struct VertexInputs<'a> {
     /// Per block of [`LANES`] vertices: whether any of them has mass (moves). A block of
     /// vertices held at rest (outside the active region) is skipped whole.
     pub block_moves: &'a [bool],
+    /// Per block: whether every vertex's tie is a fixed anchor (so its target is its rest
+    /// target, and no contraction is read).
+    pub block_anchored: &'a [bool],
     pub internal_mass_kg: &'a [f64],
     pub external_mass_kg: &'a [f64],
     pub mass_model: MassModel,
@@ -163,24 +166,25 @@ fn advance<W: Wide>(
                 *f = *f + W::from_array(values);
             }
         }
-        let muscle: &[u16; LANES] = inputs.target_muscle[j0..j0 + LANES]
-            .try_into()
-            .expect("a whole block");
-        let mut anchored = [0.0; LANES];
-        let mut keep = [1.0; LANES];
-        for l in 0..LANES {
-            match muscle[l] {
-                u16::MAX => anchored[l] = 1.0,
-                m => keep[l] = 1.0 - inputs.contractions[m as usize],
+        let rest = by_axis::<W>(inputs.target_rest, j0);
+        let target: [W; 3] = if inputs.block_anchored[block] {
+            rest
+        } else {
+            let muscle: &[u16; LANES] = inputs.target_muscle[j0..j0 + LANES]
+                .try_into()
+                .expect("a whole block");
+            let mut anchored = [0.0; LANES];
+            let mut keep = [1.0; LANES];
+            for l in 0..LANES {
+                match muscle[l] {
+                    u16::MAX => anchored[l] = 1.0,
+                    m => keep[l] = 1.0 - inputs.contractions[m as usize],
+                }
             }
-        }
-        let (anchored, keep) = (W::from_array(anchored), W::from_array(keep));
-        let (rest, root) = (
-            by_axis::<W>(inputs.target_rest, j0),
-            by_axis::<W>(inputs.target_root, j0),
-        );
-        let target: [W; 3] =
-            three!(|a| anchored.if_gt(half, rest[a], root[a] + (rest[a] - root[a]) * keep));
+            let (anchored, keep) = (W::from_array(anchored), W::from_array(keep));
+            let root = by_axis::<W>(inputs.target_root, j0);
+            three!(|a| anchored.if_gt(half, rest[a], root[a] + (rest[a] - root[a]) * keep))
+        };
         let (old_x, old_v) = (deinterleave::<W>(x), deinterleave::<W>(v));
         let d: [W; 3] = three!(|a| target[a] - old_x[a]);
         let axis = by_axis::<W>(inputs.tie_axis, j0);

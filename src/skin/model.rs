@@ -169,6 +169,8 @@ pub struct SkinModel {
     /// and how many blocks do (what sets whether the vertex pass is worth handing out).
     block_moves: Vec<bool>,
     moving_vertex_blocks: usize,
+    /// Per block of [`LANES`] vertices, whether every one is tied to a fixed anchor.
+    block_anchored: Vec<bool>,
     /// What evaluates the step ([`InstructionSet::best`] unless set otherwise).
     instruction_set: InstructionSet,
     /// Where a large mesh's step splits in two ([`super::halves`]); `None` where it does not.
@@ -624,6 +626,10 @@ impl SkinModel {
             .collect();
         let mut model = SkinModel {
             moving_vertex_blocks: block_moves.iter().filter(|&&moves| moves).count(),
+            block_anchored: target_muscle
+                .chunks(LANES)
+                .map(|block| block.iter().all(|&m| m == u16::MAX))
+                .collect(),
             block_moves,
             instruction_set: InstructionSet::best(),
             halves: None,
@@ -1016,6 +1022,7 @@ impl SkinModel {
             forces_n,
             lumped_mass_kg: &self.lumped_mass_kg,
             block_moves: &self.block_moves,
+            block_anchored: &self.block_anchored,
             internal_mass_kg: &self.internal_mass_kg,
             external_mass_kg: &self.external_mass_kg,
             mass_model: self.mass_model,
