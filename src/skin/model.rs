@@ -291,7 +291,7 @@ pub struct Scratch {
     /// [`SkinModel::responses`].
     forces_n: Vec<f64>,
     /// Where a step in halves writes the new forces while the vertex passes still read the old
-    /// (then the two swap); empty for a model that does not split.
+    /// (then the two swap); empty until the first such step.
     next_forces_n: Vec<f64>,
     /// Each triangle's stretch ratio across its wrinkle line (what the bulge height uses); 1,
     /// and not evaluated, where a triangle has no wrinkle line (and so no band to bulge).
@@ -713,11 +713,8 @@ impl SkinModel {
         Scratch {
             // A last block of zeros, never written, is what padded corner rows read.
             forces_n: vec![0.0; self.force_positions() * 9 + BLOCK_VALUES],
-            next_forces_n: if self.halves.is_some() {
-                vec![0.0; self.force_positions() * 9 + BLOCK_VALUES]
-            } else {
-                Vec::new()
-            },
+            // Sized by the first step in halves (none on one thread).
+            next_forces_n: Vec::new(),
             stretch_across: vec![1.0; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
             class_damping_factor: vec![1.0; self.damping_times_s.len()],
@@ -1046,7 +1043,7 @@ impl SkinModel {
             return self.respond_into(&state.positions_m, scratch);
         };
         // The halves read the old forces through `inputs` and write the new ones here (sized
-        // here once if the scratch predates the split).
+        // on the first step in halves: it holds the same padding block of zeros).
         next_forces_n.resize(forces_n.len(), 0.0);
         let views = self.force_views(next_forces_n, stretch_across);
         let (first, rest) = views.split_at(halves.rosette[0], halves.principal[0]);
