@@ -245,13 +245,14 @@ pub fn implicit_step(
         std::mem::swap(&mut work.f, &mut work.f_trial);
         std::mem::swap(&mut work.g, &mut work.g_trial);
     }
+    let damping = model.damping_factors(scratch, dt_s);
     for j in 0..n {
         if !free(j) {
             continue;
         }
         let v = state.velocities_m_s[j] + work.dv[j];
         state.positions_m[j] += v * dt_s;
-        state.velocities_m_s[j] = v * (-dt_s / model.damping_time_s[j]).exp();
+        state.velocities_m_s[j] = v * damping[j];
     }
     model.respond_into(&state.positions_m, scratch)
 }

@@ -924,6 +924,17 @@ pub struct StepSummary {
     pub past_knee: bool,
 }
 
+impl StepSummary {
+    /// What two passes found together. Max and logical or are exact and order-free, so a
+    /// reduction in any order (over threads, over halves) gives the same summary.
+    pub fn and(self, other: StepSummary) -> StepSummary {
+        StepSummary {
+            stiffest_modulus_pa: self.stiffest_modulus_pa.max(other.stiffest_modulus_pa),
+            past_knee: self.past_knee || other.past_knee,
+        }
+    }
+}
+
 /// Evaluates blocks `first_block..first_block + forces.len() / BLOCK_VALUES` of `triangles` at
 /// `positions`, the positions of vertices `first_vertex..first_vertex + positions.len()`: their
 /// forces into `forces` (block layout, see [`force_index`]) and their

@@ -9,12 +9,12 @@
 //!
 //! **Layout for speed, bits unchanged.** Slots hold the rosette triangles first, then the
 //! principal ones, each in mesh order; the incidence keeps mesh order, so every per-vertex sum
-//! adds the same terms in the same order as a mesh-ordered loop would. The rosette triangles are
-//! evaluated [`LANES`] at a time ([`super::lanes`]) and the vertices likewise
-//! ([`super::advance`]), by the widest instruction set the processor has; each lane does the
-//! scalar kernel's operations, so the results are the scalar reference's bits
-//! ([`InstructionSet::Scalar`], which [`SkinModel::set_instruction_set`] selects; the tests
-//! compare every set against it). The principal triangles are evaluated one at a time.
+//! adds the same terms in the same order as a mesh-ordered loop would. The rosette and the
+//! principal triangles are each evaluated [`LANES`] at a time from a column store of their own
+//! ([`super::lanes`]), and the vertices likewise ([`super::advance`]), by the widest
+//! instruction set the processor has; each lane does the scalar kernel's operations, so the
+//! results are the scalar reference's bits ([`InstructionSet::Scalar`], which
+//! [`SkinModel::set_instruction_set`] selects; the tests compare every set against it).
 //!
 //! **Motion.** a = a_int + a_ext + a_visco. With [`MassModel::Paper`] (§3.2 as printed, with the
 //! constants its units need): a_int = F_int / (ρ·h·w·L_j), L_j the summed rest length of the
@@ -133,15 +133,6 @@ struct KindPart<'a, K> {
     first_block: usize,
     forces: &'a mut [f64],
     stretch: &'a mut [f64],
-}
-
-/// Two force passes' summaries as one. Max and logical or are exact and order-free, so
-/// reducing in any order is deterministic (and allocates nothing per step).
-fn combine(a: StepSummary, b: StepSummary) -> StepSummary {
-    StepSummary {
-        stiffest_modulus_pa: a.stiffest_modulus_pa.max(b.stiffest_modulus_pa),
-        past_knee: a.past_knee || b.past_knee,
-    }
 }
 
 /// The simulated skin: everything prepared at rest.
@@ -780,7 +771,7 @@ impl SkinModel {
         };
         let rosette = self.respond_part(rosette, positions, first_vertex, parallel);
         let principal = self.respond_part(principal, positions, first_vertex, parallel);
-        combine(rosette, principal)
+        rosette.and(principal)
     }
 
     /// Evaluates one kind's blocks (fixed slots, in parallel when asked, [`LANES`] triangles at
@@ -825,14 +816,14 @@ impl SkinModel {
                 .zip(part.stretch.par_chunks_mut(CHUNK))
                 .enumerate()
                 .map(chunk)
-                .reduce(StepSummary::default, combine)
+                .reduce(StepSummary::default, StepSummary::and)
         } else {
             part.forces
                 .chunks_mut(chunk_values)
                 .zip(part.stretch.chunks_mut(CHUNK))
                 .enumerate()
                 .map(chunk)
-                .fold(StepSummary::default(), combine)
+                .fold(StepSummary::default(), StepSummary::and)
         }
     }
 
@@ -995,18 +986,7 @@ impl SkinModel {
         contractions: &[f64],
         dt_s: f64,
     ) -> StepSummary {
-        if scratch.damping_step_s != dt_s {
-            // The step changes in its last bits from step to step (it divides what is left of
-            // a frame): one exp per distinct τ, not per vertex.
-            let classes = &mut scratch.class_damping_factor;
-            for (factor, tau) in classes.iter_mut().zip(&self.damping_times_s) {
-                *factor = (-dt_s / tau).exp();
-            }
-            for (factor, &class) in scratch.damping_factor.iter_mut().zip(&self.damping_class) {
-                *factor = classes[class as usize];
-            }
-            scratch.damping_step_s = dt_s;
-        }
+        self.damping_factors(scratch, dt_s);
         let Scratch {
             forces_n,
             next_forces_n,
@@ -1068,7 +1048,24 @@ impl SkinModel {
         let seam_firsts = [halves.rosette[0], halves.principal[0]];
         let summary_seam = self.respond_views(seam, seam_firsts, positions, 0, false);
         std::mem::swap(forces_n, next_forces_n);
-        combine(combine(summary_first, summary_second), summary_seam)
+        summary_first.and(summary_second).and(summary_seam)
+    }
+
+    /// e^(−Δt/τ_j) per vertex for a step of `dt_s`, kept in `scratch` until the step changes.
+    /// It changes in its last bits from step to step (it divides what is left of a frame), so
+    /// the exp is taken once per distinct τ, not per vertex.
+    pub(super) fn damping_factors<'a>(&self, scratch: &'a mut Scratch, dt_s: f64) -> &'a [f64] {
+        if scratch.damping_step_s != dt_s {
+            let classes = &mut scratch.class_damping_factor;
+            for (factor, tau) in classes.iter_mut().zip(&self.damping_times_s) {
+                *factor = (-dt_s / tau).exp();
+            }
+            for (factor, &class) in scratch.damping_factor.iter_mut().zip(&self.damping_class) {
+                *factor = classes[class as usize];
+            }
+            scratch.damping_step_s = dt_s;
+        }
+        &scratch.damping_factor
     }
 
     /// Moves vertices `first_vertex..` (a multiple of [`LANES`]; `positions` and `velocities`
