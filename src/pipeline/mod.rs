@@ -340,8 +340,9 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
     // only the face, its anatomy and its muscles: they are simulations of their own, each
     // deterministic, so they run side by side and are recorded in the pipeline's order. The
     // first to fail, in that order, is the error.
-    let simulate_expression = |plan: &crate::scene::ExpressionPlan, expression| {
-        let peaks = crate::skin::Expression::peak_contractions(expression, &muscles.muscles);
+    let simulate_expression = |plan: &crate::scene::ExpressionPlan,
+                               expression: &crate::skin::Expression| {
+        let peaks = expression.peak_contractions(&muscles.muscles);
         let active = crate::skin::active_vertices(
             &face.mesh.vertex_positions_m,
             &muscles.ties,
