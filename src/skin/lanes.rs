@@ -38,12 +38,33 @@ pub trait Real:
     fn abs(self) -> Self;
     /// [`f64::max`] per lane (a NaN loses to a number).
     fn max(self, other: Self) -> Self;
+
+    /// A condition per lane.
+    type Mask: Copy;
+    /// Per lane: `self <= bound` (false for a NaN, as every comparison here).
+    fn le(self, bound: Self) -> Self::Mask;
+    fn ge(self, bound: Self) -> Self::Mask;
+    fn gt(self, bound: Self) -> Self::Mask;
+    /// Per lane: `if mask { then } else { otherwise }`.
+    fn select(mask: Self::Mask, then: Self, otherwise: Self) -> Self;
+    /// Whether `mask` holds in every lane.
+    fn all(mask: Self::Mask) -> bool;
+
     /// Per lane: `if self <= bound { then } else { otherwise }` (a NaN takes `otherwise`).
-    fn if_le(self, bound: Self, then: Self, otherwise: Self) -> Self;
+    #[inline(always)]
+    fn if_le(self, bound: Self, then: Self, otherwise: Self) -> Self {
+        Self::select(self.le(bound), then, otherwise)
+    }
     /// Per lane: `if self >= bound { then } else { otherwise }`.
-    fn if_ge(self, bound: Self, then: Self, otherwise: Self) -> Self;
+    #[inline(always)]
+    fn if_ge(self, bound: Self, then: Self, otherwise: Self) -> Self {
+        Self::select(self.ge(bound), then, otherwise)
+    }
     /// Per lane: `if self > bound { then } else { otherwise }`.
-    fn if_gt(self, bound: Self, then: Self, otherwise: Self) -> Self;
+    #[inline(always)]
+    fn if_gt(self, bound: Self, then: Self, otherwise: Self) -> Self {
+        Self::select(self.gt(bound), then, otherwise)
+    }
 }
 
 impl Real for f64 {
@@ -63,29 +84,30 @@ impl Real for f64 {
     fn max(self, other: f64) -> f64 {
         f64::max(self, other)
     }
+    type Mask = bool;
     #[inline(always)]
-    fn if_le(self, bound: f64, then: f64, otherwise: f64) -> f64 {
-        if self <= bound {
+    fn le(self, bound: f64) -> bool {
+        self <= bound
+    }
+    #[inline(always)]
+    fn ge(self, bound: f64) -> bool {
+        self >= bound
+    }
+    #[inline(always)]
+    fn gt(self, bound: f64) -> bool {
+        self > bound
+    }
+    #[inline(always)]
+    fn select(mask: bool, then: f64, otherwise: f64) -> f64 {
+        if mask {
             then
         } else {
             otherwise
         }
     }
     #[inline(always)]
-    fn if_ge(self, bound: f64, then: f64, otherwise: f64) -> f64 {
-        if self >= bound {
-            then
-        } else {
-            otherwise
-        }
-    }
-    #[inline(always)]
-    fn if_gt(self, bound: f64, then: f64, otherwise: f64) -> f64 {
-        if self > bound {
-            then
-        } else {
-            otherwise
-        }
+    fn all(mask: bool) -> bool {
+        mask
     }
 }
 
@@ -99,6 +121,17 @@ macro_rules! lanewise {
             values[$l] = $e;
         }
         $crate::skin::lanes::Lanes(values)
+    }};
+}
+
+/// `[c(0), …, c(LANES − 1)]` for `lanes_where!(|l| c(l))`, as [`lanewise!`].
+macro_rules! lanes_where {
+    (|$l:ident| $e:expr) => {{
+        let mut values = [false; $crate::skin::lanes::LANES];
+        for $l in 0..$crate::skin::lanes::LANES {
+            values[$l] = $e;
+        }
+        values
     }};
 }
 
@@ -168,29 +201,26 @@ impl Real for Lanes {
     fn max(self, other: Lanes) -> Lanes {
         lanewise!(|l| self.0[l].max(other.0[l]))
     }
+    type Mask = [bool; LANES];
     #[inline(always)]
-    fn if_le(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
-        lanewise!(|l| if self.0[l] <= bound.0[l] {
-            then.0[l]
-        } else {
-            otherwise.0[l]
-        })
+    fn le(self, bound: Lanes) -> [bool; LANES] {
+        lanes_where!(|l| self.0[l] <= bound.0[l])
     }
     #[inline(always)]
-    fn if_ge(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
-        lanewise!(|l| if self.0[l] >= bound.0[l] {
-            then.0[l]
-        } else {
-            otherwise.0[l]
-        })
+    fn ge(self, bound: Lanes) -> [bool; LANES] {
+        lanes_where!(|l| self.0[l] >= bound.0[l])
     }
     #[inline(always)]
-    fn if_gt(self, bound: Lanes, then: Lanes, otherwise: Lanes) -> Lanes {
-        lanewise!(|l| if self.0[l] > bound.0[l] {
-            then.0[l]
-        } else {
-            otherwise.0[l]
-        })
+    fn gt(self, bound: Lanes) -> [bool; LANES] {
+        lanes_where!(|l| self.0[l] > bound.0[l])
+    }
+    #[inline(always)]
+    fn select(mask: [bool; LANES], then: Lanes, otherwise: Lanes) -> Lanes {
+        lanewise!(|l| if mask[l] { then.0[l] } else { otherwise.0[l] })
+    }
+    #[inline(always)]
+    fn all(mask: [bool; LANES]) -> bool {
+        mask.iter().all(|&m| m)
     }
 }
 
@@ -298,23 +328,29 @@ mod zmm {
                 Zmm::blend(other_nan, self, Zmm(_mm512_max_pd(self.0, other.0)))
             }
         }
+        type Mask = __mmask8;
         #[inline(always)]
-        fn if_le(self, bound: Zmm, then: Zmm, otherwise: Zmm) -> Zmm {
+        fn le(self, bound: Zmm) -> __mmask8 {
             // SAFETY: as above.
-            let mask = unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, bound.0) };
+            unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, bound.0) }
+        }
+        #[inline(always)]
+        fn ge(self, bound: Zmm) -> __mmask8 {
+            // SAFETY: as above.
+            unsafe { _mm512_cmp_pd_mask::<_CMP_GE_OQ>(self.0, bound.0) }
+        }
+        #[inline(always)]
+        fn gt(self, bound: Zmm) -> __mmask8 {
+            // SAFETY: as above.
+            unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, bound.0) }
+        }
+        #[inline(always)]
+        fn select(mask: __mmask8, then: Zmm, otherwise: Zmm) -> Zmm {
             Zmm::blend(mask, then, otherwise)
         }
         #[inline(always)]
-        fn if_ge(self, bound: Zmm, then: Zmm, otherwise: Zmm) -> Zmm {
-            // SAFETY: as above.
-            let mask = unsafe { _mm512_cmp_pd_mask::<_CMP_GE_OQ>(self.0, bound.0) };
-            Zmm::blend(mask, then, otherwise)
-        }
-        #[inline(always)]
-        fn if_gt(self, bound: Zmm, then: Zmm, otherwise: Zmm) -> Zmm {
-            // SAFETY: as above.
-            let mask = unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, bound.0) };
-            Zmm::blend(mask, then, otherwise)
+        fn all(mask: __mmask8) -> bool {
+            mask == 0xFF
         }
     }
 
@@ -394,20 +430,18 @@ pub fn symmetric_eigen<R: Real>(a: R, b: R, c: R) -> (R, R, [R; 2]) {
     let radius = (R::splat(0.25) * (a - c) * (a - c) + b * b).sqrt();
     let (l1, l2) = (mean + radius, mean - radius);
     // Of the two rows of A − λ₂I (both ∥ the eigenvector), the longer is the better conditioned.
-    let first_row = (a - l2)
-        .abs()
-        .if_ge((c - l2).abs(), R::splat(1.0), R::splat(0.0));
-    let x = first_row.if_gt(R::splat(0.5), a - l2, b);
-    let y = first_row.if_gt(R::splat(0.5), b, c - l2);
+    let first_row = (a - l2).abs().ge((c - l2).abs());
+    let x = R::select(first_row, a - l2, b);
+    let y = R::select(first_row, b, c - l2);
     let norm = (x * x + y * y).sqrt();
     // An isotropic strain has every direction principal: take x.
-    let isotropic = radius.if_le(R::splat(1e-300), R::splat(1.0), R::splat(0.0));
+    let isotropic = radius.le(R::splat(1e-300));
     (
         l1,
         l2,
         [
-            isotropic.if_gt(R::splat(0.5), R::splat(1.0), x / norm),
-            isotropic.if_gt(R::splat(0.5), R::splat(0.0), y / norm),
+            R::select(isotropic, R::splat(1.0), x / norm),
+            R::select(isotropic, R::splat(0.0), y / norm),
         ],
     )
 }
@@ -448,8 +482,8 @@ pub struct RosetteResponse<R> {
 
 /// `value` where the triangle is alive, `dead` where it collapsed.
 #[inline(always)]
-fn live<R: Real>(alive: R, value: R, dead: f64) -> R {
-    alive.if_gt(R::splat(0.5), value, R::splat(dead))
+fn live<R: Real>(alive: R::Mask, value: R, dead: f64) -> R {
+    R::select(alive, value, R::splat(dead))
 }
 
 #[inline(always)]
@@ -462,10 +496,10 @@ fn combine<R: Real>(a: [R; 3], wa: R, b: [R; 3], wb: R) -> [R; 3] {
     three!(|k| a[k] * wa + b[k] * wb)
 }
 
-/// 1 where the triangle at `x` has (numerically) nonzero area, 0 where it collapsed or is NaN:
-/// |e₁ × e₂|² > 10⁻³⁶·|e₁|²·|e₂|², as [`super::kernel::respond`] tests it.
+/// Whether the triangle at `x` has (numerically) nonzero area (not where it collapsed or is
+/// NaN): |e₁ × e₂|² > 10⁻³⁶·|e₁|²·|e₂|², as [`super::kernel::respond`] tests it.
 #[inline(always)]
-pub fn alive<R: Real>(x: &Corners<R>) -> R {
+pub fn alive<R: Real>(x: &Corners<R>) -> R::Mask {
     let e1: [R; 3] = three!(|k| x[1][k] - x[0][k]);
     let e2: [R; 3] = three!(|k| x[2][k] - x[0][k]);
     let normal = [
@@ -475,7 +509,7 @@ pub fn alive<R: Real>(x: &Corners<R>) -> R {
     ];
     let twice_area_sq = dot(normal, normal);
     let threshold = R::splat(1e-36) * dot(e1, e1) * dot(e2, e2);
-    twice_area_sq.if_gt(threshold, R::splat(1.0), R::splat(0.0))
+    twice_area_sq.gt(threshold)
 }
 
 /// The rosette kernel (see [`super::kernel`]): F = [e₁ e₂]·D⁻¹, E = ½(FᵀF − I), the law on E's
@@ -506,20 +540,33 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
     let s12 = (s1 - s2) * c * s;
     let pa = combine(fa, s11, fb, s12);
     let pb = combine(fa, s12, fb, s22);
-    let h_a0 = rest.thickness_area_m3;
+    // −(t·h) is t·(−h) to the bit (a product's sign is its factors'), one negation for six.
+    let minus_h_a0 = -rest.thickness_area_m3;
     let (t1, t2) = (combine(pa, d00, pb, d01), combine(pa, d10, pb, d11));
-    let f1: [R; 3] = three!(|k| live(alive, -t1[k] * h_a0, 0.0));
-    let f2: [R; 3] = three!(|k| live(alive, -t2[k] * h_a0, 0.0));
-    let f0: [R; 3] = three!(|k| live(alive, -(f1[k] + f2[k]), 0.0));
+    let f1: [R; 3] = three!(|k| t1[k] * minus_h_a0);
+    let f2: [R; 3] = three!(|k| t2[k] * minus_h_a0);
+    let f0: [R; 3] = three!(|k| -(f1[k] + f2[k]));
     let knee = l1
         .abs()
         .max(l2.abs())
         .if_gt(law.transition_strain, one, zero);
+    let stiffness_pa = law.tangent_pa(l1).max(law.tangent_pa(l2));
+    if R::all(alive) {
+        // Nothing to zero (nearly always): the selects below would return these same values.
+        return RosetteResponse {
+            forces_n: [f0, f1, f2],
+            strains: [l1, l2],
+            stress_pa: [s1, s2],
+            stiffness_pa,
+            past_knee: knee,
+        };
+    }
+    let forces_n = [f0, f1, f2];
     RosetteResponse {
-        forces_n: [f0, f1, f2],
+        forces_n: three!(|c| three!(|k| live(alive, forces_n[c][k], 0.0))),
         strains: [live(alive, l1, 0.0), live(alive, l2, 0.0)],
         stress_pa: [live(alive, s1, 0.0), live(alive, s2, 0.0)],
-        stiffness_pa: live(alive, law.tangent_pa(l1).max(law.tangent_pa(l2)), 0.0),
+        stiffness_pa: live(alive, stiffness_pa, 0.0),
         past_knee: live(alive, knee, 0.0),
     }
 }
@@ -742,6 +789,15 @@ impl BlockKernel for PrincipalKernel {
         };
         let alive = alive(x);
         let r = principal(&rest, x);
+        if W::all(alive) {
+            // The selects below would return these same values.
+            return BlockResponse {
+                forces_n: r.forces_n,
+                stretch_source: r.stretch_across,
+                stiffness_pa: r.stiffness_pa,
+                past_knee: r.past_knee,
+            };
+        }
         BlockResponse {
             // `three!`, not `array::map`: a closure is compiled outside the target features,
             // and the lane operations in it would become calls.
