@@ -206,12 +206,18 @@ fn advance<W: Wide>(
         let damping = load::<W>(inputs.damping_factor, j0);
         let mut moved_x = [[0.0; LANES]; 3];
         let mut moved_v = [[0.0; LANES]; 3];
+        // A massless vertex (held at rest) does not move; in most blocks every vertex moves.
+        let moves = mass.gt(zero);
+        let every_one_moves = W::all(moves);
         for a in 0..3 {
-            let new_v = (old_v[a] + acceleration[a] * dt) * damping;
-            let new_x = old_x[a] + new_v * dt;
-            // A massless vertex (held at rest) does not move.
-            moved_v[a] = mass.if_gt(zero, new_v, old_v[a]).to_array();
-            moved_x[a] = mass.if_gt(zero, new_x, old_x[a]).to_array();
+            let mut new_v = (old_v[a] + acceleration[a] * dt) * damping;
+            let mut new_x = old_x[a] + new_v * dt;
+            if !every_one_moves {
+                new_v = W::select(moves, new_v, old_v[a]);
+                new_x = W::select(moves, new_x, old_x[a]);
+            }
+            moved_v[a] = new_v.to_array();
+            moved_x[a] = new_x.to_array();
         }
         for l in 0..LANES {
             v[l] = Vector3::new(moved_v[0][l], moved_v[1][l], moved_v[2][l]);

@@ -410,7 +410,8 @@ impl<R: Real> Law<R> {
             self.e1_pa * magnitude,
             self.e1_pa * self.transition_strain + self.e2_pa * (magnitude - self.transition_strain),
         );
-        strain.if_ge(R::splat(0.0), stress, -stress * self.compression_factor)
+        // −(σ·κ) is σ·(−κ) to the bit.
+        strain.if_ge(R::splat(0.0), stress, stress * -self.compression_factor)
     }
 
     /// The tangent modulus at `strain`, Pa (κ-scaled in compression).
@@ -1090,9 +1091,10 @@ fn blocks<K: BlockKernel, W: Wide>(
                 gather::<W>(&triangles.corner_vertices[2], base, positions),
             ]
         };
+        // A loop of the kernel's constant count, unrolled: the columns stay in registers.
         let mut columns = [W::splat(0.0); MAX_COLUMNS];
-        for (column, values) in columns.iter_mut().zip(&triangles.columns) {
-            *column = load::<W>(values, base);
+        for (c, column) in columns.iter_mut().enumerate().take(K::COLUMNS) {
+            *column = load::<W>(&triangles.columns[c], base);
         }
         let r = K::evaluate(&columns, &x);
         for (row, values) in out.chunks_exact_mut(LANES).enumerate() {
