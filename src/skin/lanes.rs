@@ -38,6 +38,12 @@ pub trait Real:
     fn abs(self) -> Self;
     /// [`f64::max`] per lane (a NaN loses to a number).
     fn max(self, other: Self) -> Self;
+    /// The larger of two numbers, per lane, for operands that are never NaN (moduli, 0/1
+    /// flags): [`Real::max`] without its NaN handling where a lane type can skip it.
+    #[inline(always)]
+    fn max_number(self, other: Self) -> Self {
+        self.max(other)
+    }
 
     /// A condition per lane.
     type Mask: Copy;
@@ -45,8 +51,16 @@ pub trait Real:
     fn le(self, bound: Self) -> Self::Mask;
     fn ge(self, bound: Self) -> Self::Mask;
     fn gt(self, bound: Self) -> Self::Mask;
+    /// Per lane: `self == other`.
+    fn eq(self, other: Self) -> Self::Mask;
     /// Per lane: `if mask { then } else { otherwise }`.
     fn select(mask: Self::Mask, then: Self, otherwise: Self) -> Self;
+    /// Per lane: `if mask { self + addend } else { self }` (one masked add where a lane type
+    /// has it).
+    #[inline(always)]
+    fn add_where(self, mask: Self::Mask, addend: Self) -> Self {
+        Self::select(mask, self + addend, self)
+    }
     /// Whether `mask` holds in every lane.
     fn all(mask: Self::Mask) -> bool;
 
@@ -96,6 +110,10 @@ impl Real for f64 {
     #[inline(always)]
     fn gt(self, bound: f64) -> bool {
         self > bound
+    }
+    #[inline(always)]
+    fn eq(self, other: f64) -> bool {
+        self == other
     }
     #[inline(always)]
     fn select(mask: bool, then: f64, otherwise: f64) -> f64 {
@@ -215,6 +233,10 @@ impl Real for Lanes {
         lanes_where!(|l| self.0[l] > bound.0[l])
     }
     #[inline(always)]
+    fn eq(self, other: Lanes) -> [bool; LANES] {
+        lanes_where!(|l| self.0[l] == other.0[l])
+    }
+    #[inline(always)]
     fn select(mask: [bool; LANES], then: Lanes, otherwise: Lanes) -> Lanes {
         lanewise!(|l| if mask[l] { then.0[l] } else { otherwise.0[l] })
     }
@@ -328,6 +350,13 @@ mod zmm {
                 Zmm::blend(other_nan, self, Zmm(_mm512_max_pd(self.0, other.0)))
             }
         }
+        #[inline(always)]
+        fn max_number(self, other: Zmm) -> Zmm {
+            // Without NaNs, vmaxpd is f64::max (and no operand here is −0: moduli and flags are
+            // +0 or more).
+            // SAFETY: as above.
+            Zmm(unsafe { _mm512_max_pd(self.0, other.0) })
+        }
         type Mask = __mmask8;
         #[inline(always)]
         fn le(self, bound: Zmm) -> __mmask8 {
@@ -345,8 +374,18 @@ mod zmm {
             unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, bound.0) }
         }
         #[inline(always)]
+        fn eq(self, other: Zmm) -> __mmask8 {
+            // SAFETY: as above.
+            unsafe { _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(self.0, other.0) }
+        }
+        #[inline(always)]
         fn select(mask: __mmask8, then: Zmm, otherwise: Zmm) -> Zmm {
             Zmm::blend(mask, then, otherwise)
+        }
+        #[inline(always)]
+        fn add_where(self, mask: __mmask8, addend: Zmm) -> Zmm {
+            // SAFETY: as above.
+            Zmm(unsafe { _mm512_mask_add_pd(self.0, mask, self.0, addend.0) })
         }
         #[inline(always)]
         fn all(mask: __mmask8) -> bool {
@@ -551,7 +590,8 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
         .abs()
         .max(l2.abs())
         .if_gt(law.transition_strain, one, zero);
-    let stiffness_pa = law.tangent_pa(l1).max(law.tangent_pa(l2));
+    // Tangent moduli are never NaN (each is a material modulus, maybe times κ).
+    let stiffness_pa = law.tangent_pa(l1).max_number(law.tangent_pa(l2));
     if R::all(alive) {
         // Nothing to zero (nearly always): the selects below would return these same values.
         return RosetteResponse {
@@ -650,9 +690,18 @@ pub fn principal<R: Real>(rest: &PrincipalRest<R>, x: &Corners<R>) -> PrincipalR
         + R::splat(2.0) * sb / (evaluated * squared);
     let crushed = R::splat(CRUSH_STRETCH).if_gt(stretch, one, zero);
     let dw = crushed.if_gt(half, dw + curvature * (stretch - evaluated), dw);
-    let e1: [R; 3] = three!(|i| x[1][i] - x[0][i]);
-    let e1_length = dot(e1, e1).sqrt();
-    let unit: [R; 3] = three!(|i| length.if_gt(zero, segment[i] / length, e1[i] / e1_length));
+    let along_segment: [R; 3] = three!(|i| segment[i] / length);
+    let has_length = length.gt(zero);
+    // A segment of zero length has no direction: take edge 1's. Its ends lie on two edges, so
+    // only a collapsed triangle's has none; the root and divisions are formed only where some
+    // lane needs them.
+    let unit = if R::all(has_length) {
+        along_segment
+    } else {
+        let e1: [R; 3] = three!(|i| x[1][i] - x[0][i]);
+        let e1_length = dot(e1, e1).sqrt();
+        three!(|i| R::select(has_length, along_segment[i], e1[i] / e1_length))
+    };
     let scale = rest.thickness_area_m3 * dw / rest.rest_segment_m;
     let pull: [R; 3] = three!(|i| unit[i] * scale);
     // The end Q′ (ends[1]) is pulled back by −pull, P′ (ends[0]) by +pull: each end's share
@@ -665,12 +714,12 @@ pub fn principal<R: Real>(rest: &PrincipalRest<R>, x: &Corners<R>) -> PrincipalR
             (k + one, R::splat(sign) * r),
         ];
         for (at, share) in shares {
-            // `at` is 0..=3; corner 3 is corner 0.
+            // `at` is 0..=3, a whole number; corner 3 is corner 0.
             let at = at.if_gt(R::splat(2.5), zero, at);
             for (c, force) in forces_n.iter_mut().enumerate() {
-                let here = (at - R::splat(c as f64)).abs();
+                let here = at.eq(R::splat(c as f64));
                 for i in 0..3 {
-                    force[i] = here.if_le(half, force[i] + pull[i] * share, force[i]);
+                    force[i] = force[i].add_where(here, pull[i] * share);
                 }
             }
         }
@@ -682,7 +731,7 @@ pub fn principal<R: Real>(rest: &PrincipalRest<R>, x: &Corners<R>) -> PrincipalR
         stretch_across: one / stretch,
         stiffness_pa: law
             .tangent_pa(along)
-            .max(law.tangent_pa(one / evaluated - one) / squared),
+            .max_number(law.tangent_pa(one / evaluated - one) / squared),
         past_knee: along
             .abs()
             .max(across.abs())
@@ -1111,8 +1160,8 @@ fn blocks<K: BlockKernel, W: Wide>(
             let live = (triangles.count - base).min(LANES);
             stretch_across[from..from + live].copy_from_slice(&stretch.to_array()[..live]);
         }
-        stiffest = stiffest.max(r.stiffness_pa);
-        knee = knee.max(r.past_knee);
+        stiffest = stiffest.max_number(r.stiffness_pa);
+        knee = knee.max_number(r.past_knee);
     }
     StepSummary {
         stiffest_modulus_pa: stiffest.to_array().into_iter().fold(0.0, f64::max),
