@@ -301,6 +301,17 @@ mod zmm {
     zmm_operator!(Mul, mul, _mm512_mul_pd);
     zmm_operator!(Div, div, _mm512_div_pd);
 
+    /// A comparison into a mask (ordered: false where either lane is NaN).
+    macro_rules! zmm_compare {
+        ($method:ident, $predicate:ident) => {
+            #[inline(always)]
+            fn $method(self, other: Zmm) -> __mmask8 {
+                // SAFETY: as above.
+                unsafe { _mm512_cmp_pd_mask::<$predicate>(self.0, other.0) }
+            }
+        };
+    }
+
     impl Neg for Zmm {
         type Output = Zmm;
         #[inline(always)]
@@ -358,26 +369,10 @@ mod zmm {
             Zmm(unsafe { _mm512_max_pd(self.0, other.0) })
         }
         type Mask = __mmask8;
-        #[inline(always)]
-        fn le(self, bound: Zmm) -> __mmask8 {
-            // SAFETY: as above.
-            unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, bound.0) }
-        }
-        #[inline(always)]
-        fn ge(self, bound: Zmm) -> __mmask8 {
-            // SAFETY: as above.
-            unsafe { _mm512_cmp_pd_mask::<_CMP_GE_OQ>(self.0, bound.0) }
-        }
-        #[inline(always)]
-        fn gt(self, bound: Zmm) -> __mmask8 {
-            // SAFETY: as above.
-            unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, bound.0) }
-        }
-        #[inline(always)]
-        fn eq(self, other: Zmm) -> __mmask8 {
-            // SAFETY: as above.
-            unsafe { _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(self.0, other.0) }
-        }
+        zmm_compare!(le, _CMP_LE_OQ);
+        zmm_compare!(ge, _CMP_GE_OQ);
+        zmm_compare!(gt, _CMP_GT_OQ);
+        zmm_compare!(eq, _CMP_EQ_OQ);
         #[inline(always)]
         fn select(mask: __mmask8, then: Zmm, otherwise: Zmm) -> Zmm {
             Zmm::blend(mask, then, otherwise)
