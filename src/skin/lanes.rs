@@ -5,12 +5,15 @@
 //!
 //! Every lane type performs the same sequence of IEEE-754 operations (+, −, ×, ÷, √, |·|, max
 //! and comparisons, each correctly rounded, never fused: Rust does not contract a·b + c), and
-//! branches are per-lane selects of values computed the same way. So a triangle's forces are
-//! bit for bit the same whichever lane, width or instruction set computes them, and the stage
-//! hashes do not depend on the machine: `tests/lanes.rs` checks each kernel in lanes against
-//! the scalar one bit for bit (random, compressed, crushed, knee-crossing, isotropic, collapsed
-//! and NaN triangles), and a whole face's steps against the scalar reference
-//! [`InstructionSet::Scalar`]; the golden hashes, recorded before the lanes existed, still hold.
+//! branches are per-lane selects of values computed the same way (a block skips a select only
+//! where its mask holds in every lane, so that the select would return its value unchanged: a
+//! block whose triangles are all alive, or in [`super::advance`] whose vertices all have mass).
+//! So a triangle's forces are bit for bit the same whichever lane, width or instruction set
+//! computes them, and the stage hashes do not depend on the machine: `tests/lanes.rs` checks
+//! each kernel in lanes against the scalar one bit for bit (random, compressed, crushed,
+//! knee-crossing, isotropic, collapsed and NaN triangles), and a whole face's steps against the
+//! scalar reference [`InstructionSet::Scalar`]; the golden hashes, recorded before the lanes
+//! existed, still hold.
 //!
 //! Lane types: [`Lanes`], a plain array whose operations are loops the compiler vectorises
 //! (for AVX2 and the baseline), and [`Zmm`], an AVX-512 register driven by explicit intrinsics.
