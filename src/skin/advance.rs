@@ -181,9 +181,9 @@ fn advance<W: Wide>(
                     m => keep[l] = 1.0 - inputs.contractions[m as usize],
                 }
             }
-            let (anchored, keep) = (W::from_array(anchored), W::from_array(keep));
+            let (anchored, keep) = (W::from_array(anchored).gt(half), W::from_array(keep));
             let root = by_axis::<W>(inputs.target_root, j0);
-            three!(|a| anchored.if_gt(half, rest[a], root[a] + (rest[a] - root[a]) * keep))
+            three!(|a| W::select(anchored, rest[a], root[a] + (rest[a] - root[a]) * keep))
         };
         let (old_x, old_v) = (deinterleave::<W>(x), deinterleave::<W>(v));
         let d: [W; 3] = three!(|a| target[a] - old_x[a]);

@@ -666,7 +666,6 @@ fn segment_end<R: Real>(x: &Corners<R>, [k, r]: [R; 2]) -> [R; 3] {
 pub fn principal<R: Real>(rest: &PrincipalRest<R>, x: &Corners<R>) -> PrincipalResponse<R> {
     let zero = R::splat(0.0);
     let one = R::splat(1.0);
-    let half = R::splat(0.5);
     let (p, q) = (segment_end(x, rest.ends[0]), segment_end(x, rest.ends[1]));
     let segment: [R; 3] = three!(|i| q[i] - p[i]);
     let length = dot(segment, segment).sqrt();
@@ -686,8 +685,8 @@ pub fn principal<R: Real>(rest: &PrincipalRest<R>, x: &Corners<R>) -> PrincipalR
     let curvature = law.tangent_pa(evaluated - one)
         + law.tangent_pa(one / evaluated - one) / (squared * squared)
         + R::splat(2.0) * sb / (evaluated * squared);
-    let crushed = R::splat(CRUSH_STRETCH).if_gt(stretch, one, zero);
-    let dw = crushed.if_gt(half, dw + curvature * (stretch - evaluated), dw);
+    let crushed = R::splat(CRUSH_STRETCH).gt(stretch);
+    let dw = R::select(crushed, dw + curvature * (stretch - evaluated), dw);
     let along_segment: [R; 3] = three!(|i| segment[i] / length);
     let has_length = length.gt(zero);
     // A segment of zero length has no direction: take edge 1's. Its ends lie on two edges, so
