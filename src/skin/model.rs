@@ -181,7 +181,7 @@ pub struct SkinModel {
     pub damping_time_s: Vec<f64>,
     /// The distinct damping times, s, and which of them each vertex has: e^(−Δt/τ) is formed
     /// once per distinct τ whenever the step changes.
-    damping_times_s: Vec<f64>,
+    distinct_damping_times_s: Vec<f64>,
     damping_class: Vec<u32>,
     pub mass_model: MassModel,
     /// ½·min over triangles of altitude·√ρ, scaled for the paper's masses: the membrane limit
@@ -601,16 +601,16 @@ impl SkinModel {
             .chunks(LANES)
             .map(|block| block.iter().any(|&m| m > 0.0))
             .collect();
-        let mut damping_times_s: Vec<f64> = Vec::new();
+        let mut distinct_damping_times_s: Vec<f64> = Vec::new();
         let damping_class = damping_time_s
             .iter()
             .map(|&tau: &f64| {
-                let class = damping_times_s
+                let class = distinct_damping_times_s
                     .iter()
                     .position(|t| t.to_bits() == tau.to_bits())
                     .unwrap_or_else(|| {
-                        damping_times_s.push(tau);
-                        damping_times_s.len() - 1
+                        distinct_damping_times_s.push(tau);
+                        distinct_damping_times_s.len() - 1
                     });
                 class as u32
             })
@@ -655,7 +655,7 @@ impl SkinModel {
             target_muscle,
             tie_axis,
             damping_time_s,
-            damping_times_s,
+            distinct_damping_times_s,
             damping_class,
             mass_model,
         };
@@ -708,7 +708,7 @@ impl SkinModel {
             next_forces_n: Vec::new(),
             stretch_across: vec![1.0; self.triangle_rest.len()],
             damping_factor: vec![1.0; self.vertex_count()],
-            class_damping_factor: vec![1.0; self.damping_times_s.len()],
+            class_damping_factor: vec![1.0; self.distinct_damping_times_s.len()],
             damping_step_s: 0.0,
         }
     }
@@ -1057,7 +1057,7 @@ impl SkinModel {
     pub(super) fn damping_factors<'a>(&self, scratch: &'a mut Scratch, dt_s: f64) -> &'a [f64] {
         if scratch.damping_step_s != dt_s {
             let classes = &mut scratch.class_damping_factor;
-            for (factor, tau) in classes.iter_mut().zip(&self.damping_times_s) {
+            for (factor, tau) in classes.iter_mut().zip(&self.distinct_damping_times_s) {
                 *factor = (-dt_s / tau).exp();
             }
             for (factor, &class) in scratch.damping_factor.iter_mut().zip(&self.damping_class) {
