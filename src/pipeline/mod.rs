@@ -92,10 +92,15 @@ pub fn record_stage<T: CanonicalEncode, E>(
     inputs: Vec<StageInput>,
     stage_fn: impl FnOnce() -> Result<StageResult<T>, E>,
 ) -> Result<T, E> {
-    let started = Instant::now();
-    let result = stage_fn();
-    let computed_s = started.elapsed().as_secs_f64();
+    let (result, computed_s) = timed(stage_fn);
     record_finished_stage(log, stage, instance, parameters, inputs, result, computed_s)
+}
+
+/// What `f` returns, and the wall-clock seconds it took.
+fn timed<R>(f: impl FnOnce() -> R) -> (R, f64) {
+    let started = Instant::now();
+    let result = f();
+    (result, started.elapsed().as_secs_f64())
 }
 
 /// [`record_stage`] for a stage already run (in `computed_s` seconds): stages that do not
@@ -116,9 +121,8 @@ pub fn record_finished_stage<T: CanonicalEncode, E>(
         &inputs,
     );
     let result = result?;
-    let encoding = Instant::now();
-    let canonical_output = result.output.canonical_bytes();
-    let wall_s = computed_s + encoding.elapsed().as_secs_f64();
+    let (canonical_output, encoding_s) = timed(|| result.output.canonical_bytes());
+    let wall_s = computed_s + encoding_s;
     log.stages.push(StageLog {
         record: StageRecord {
             stage,
@@ -361,21 +365,12 @@ pub fn run_products(scene: &Scene) -> Result<RunProducts, PipelineError> {
             },
             Some(&active),
         );
-        let started = Instant::now();
-        let result =
-            expressions::run_expression_stage(&model, &face.mesh, &muscles, expression, plan);
-        (result, started.elapsed().as_secs_f64())
+        timed(|| expressions::run_expression_stage(&model, &face.mesh, &muscles, expression, plan))
     };
     let simulate_life = |plan| {
-        let started = Instant::now();
-        let result = plasticity::run_plasticity_stage(
-            &face.mesh,
-            &anatomy,
-            &muscles,
-            &scene.materials,
-            plan,
-        );
-        (result, started.elapsed().as_secs_f64())
+        timed(|| {
+            plasticity::run_plasticity_stage(&face.mesh, &anatomy, &muscles, &scene.materials, plan)
+        })
     };
     let (simulated, life) = rayon::join(
         || match &scene.expressions {
