@@ -21,6 +21,9 @@ pub struct CornerRows {
     row_offsets: Vec<u32>,
     /// Row r's lanes are `starts[r·LANES..(r + 1)·LANES]`.
     starts: Vec<u32>,
+    /// One past the last force component any row reads (`max start + 2·LANES + 1`), which
+    /// [`advance_blocks`] checks against the forces once instead of at every load.
+    reads_below: usize,
 }
 
 impl CornerRows {
@@ -32,6 +35,7 @@ impl CornerRows {
         let mut rows = CornerRows {
             row_offsets: vec![0],
             starts: Vec::new(),
+            reads_below: 0,
         };
         for block in 0..vertex_count / LANES {
             let corners = |l: usize| {
@@ -46,7 +50,24 @@ impl CornerRows {
             rows.row_offsets
                 .push(rows.row_offsets.last().copied().unwrap_or(0) + depth as u32);
         }
+        rows.reads_below = rows
+            .starts
+            .iter()
+            .map(|&start| start as usize + 2 * LANES + 1)
+            .max()
+            .unwrap_or(0);
         rows
+    }
+
+    /// Panics unless every load the rows make lies in `forces` (what the vertex pass's
+    /// unchecked loads rely on).
+    fn assert_reads_within(&self, forces: &[f64]) {
+        assert!(
+            self.reads_below <= forces.len(),
+            "corner rows read forces up to index {}, past the {} given",
+            self.reads_below - 1,
+            forces.len()
+        );
     }
 
     /// Whole blocks of vertices the rows cover (the vertices past them are the tail).
@@ -86,6 +107,9 @@ pub struct VertexInputs<'a> {
 /// Advances the vertices of blocks `first_block..` covered by `positions` and `velocities`
 /// (whole blocks, starting at vertex `first_block·LANES`), with the widest instruction set
 /// `isa` allows.
+///
+/// # Panics
+/// If a corner row reads past `inputs.forces_n`.
 pub fn advance_blocks(
     isa: InstructionSet,
     inputs: &VertexInputs<'_>,
@@ -93,6 +117,7 @@ pub fn advance_blocks(
     positions: &mut [Vector3<f64>],
     velocities: &mut [Vector3<f64>],
 ) {
+    inputs.rows.assert_reads_within(inputs.forces_n);
     match isa {
         #[cfg(target_arch = "x86_64")]
         InstructionSet::Avx512 if InstructionSet::available().contains(&isa) => {
@@ -161,7 +186,11 @@ fn advance<W: Wide>(
             for (axis, f) in internal.iter_mut().enumerate() {
                 let mut values = [0.0; LANES];
                 for (value, &start) in values.iter_mut().zip(starts) {
-                    *value = inputs.forces_n[start as usize + axis * LANES];
+                    // SAFETY: start + 2·LANES < rows.reads_below <= forces_n.len() (asserted by
+                    // `advance_blocks`, the one caller). The check this skips, a compare and a
+                    // branch per load, held 9 % of the vertex pass's profile samples.
+                    *value =
+                        unsafe { *inputs.forces_n.get_unchecked(start as usize + axis * LANES) };
                 }
                 *f = *f + W::from_array(values);
             }
@@ -242,4 +271,39 @@ fn deinterleave<W: Wide>(values: &[Vector3<f64>]) -> [W; 3] {
         axes[2][l] = p.z;
     }
     three!(|a| W::from_array(axes[a]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two blocks of vertices, the second's corners deeper; its largest start is 100.
+    fn rows() -> CornerRows {
+        let offsets: Vec<u32> = (0..=2 * LANES as u32)
+            .map(|j| j.min(8) + j.saturating_sub(8) * 2)
+            .collect();
+        let starts: Vec<u32> = (0..offsets[2 * LANES]).map(|k| 100 - k).collect();
+        CornerRows::new(&offsets, &starts, 0)
+    }
+
+    #[test]
+    fn rows_keep_each_vertex_corners_in_order_padded_with_the_zero_start() {
+        let rows = rows();
+        assert_eq!(rows.blocks(), 2);
+        assert_eq!(rows.row_offsets, [0, 1, 3]);
+        assert_eq!(rows.starts[..LANES], [100, 99, 98, 97, 96, 95, 94, 93]);
+        // Vertex 8 + l has corners 8 + 2l and 9 + 2l: row 1 is their first, row 2 their second.
+        assert_eq!(rows.starts[LANES], 92);
+        assert_eq!(rows.starts[2 * LANES], 91);
+    }
+
+    #[test]
+    fn the_unchecked_loads_are_checked_once_against_the_forces() {
+        let rows = rows();
+        let reads_below = 100 + 2 * LANES + 1;
+        rows.assert_reads_within(&vec![0.0; reads_below]);
+        let short =
+            std::panic::catch_unwind(|| rows.assert_reads_within(&vec![0.0; reads_below - 1]));
+        assert!(short.is_err());
+    }
 }
