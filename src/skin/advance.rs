@@ -68,6 +68,11 @@ impl CornerRows {
             self.reads_below - 1,
             forces.len()
         );
+        assert!(
+            self.reads_below <= i32::MAX as usize,
+            "corner rows read forces up to index {}, more than a gather can index",
+            self.reads_below - 1
+        );
     }
 
     /// Whole blocks of vertices the rows cover (the vertices past them are the tail).
@@ -184,15 +189,9 @@ fn advance<W: Wide>(
                 .try_into()
                 .expect("a whole row");
             for (axis, f) in internal.iter_mut().enumerate() {
-                let mut values = [0.0; LANES];
-                for (value, &start) in values.iter_mut().zip(starts) {
-                    // SAFETY: start + 2·LANES < rows.reads_below <= forces_n.len() (asserted by
-                    // `advance_blocks`, the one caller). The check this skips, a compare and a
-                    // branch per load, held 9 % of the vertex pass's profile samples.
-                    *value =
-                        unsafe { *inputs.forces_n.get_unchecked(start as usize + axis * LANES) };
-                }
-                *f = *f + W::from_array(values);
+                // SAFETY: start + 2·LANES < rows.reads_below <= forces_n.len(), and
+                // reads_below <= i32::MAX (both asserted by `advance_blocks`, the one caller).
+                *f = *f + unsafe { W::gather(inputs.forces_n, starts, axis * LANES) };
             }
         }
         let rest = by_axis::<W>(inputs.target_rest, j0);

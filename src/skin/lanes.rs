@@ -256,6 +256,39 @@ impl Real for Lanes {
 pub trait Wide: Real {
     fn from_array(values: [f64; LANES]) -> Self;
     fn to_array(self) -> [f64; LANES];
+    /// `[values[at[0] + offset], …, values[at[LANES − 1] + offset]]` (one gather instruction
+    /// where a lane type has it).
+    ///
+    /// # Safety
+    /// Every `at[l] + offset` must be below `values.len()`, and that at most `i32::MAX` (a
+    /// gather's indices are signed 32-bit).
+    #[inline(always)]
+    unsafe fn gather(values: &[f64], at: &[u32; LANES], offset: usize) -> Self {
+        let mut lanes = [0.0; LANES];
+        for (lane, &a) in lanes.iter_mut().zip(at) {
+            // SAFETY: the caller's contract.
+            *lane = unsafe { *values.get_unchecked(a as usize + offset) };
+        }
+        Self::from_array(lanes)
+    }
+
+    /// The points `xyz[3·(at[l] − first) ..][..3]` by axis: x, y and z of each lane.
+    ///
+    /// # Safety
+    /// Every `at[l] − first` must be a point of `xyz` (first <= at[l], 3·(at[l] − first) + 2 <
+    /// xyz.len()), and `xyz.len()` at most `i32::MAX`.
+    #[inline(always)]
+    unsafe fn gather_points(xyz: &[f64], at: &[u32; LANES], first: u32) -> [Self; 3] {
+        let mut axes = [[0.0; LANES]; 3];
+        for (l, &a) in at.iter().enumerate() {
+            let p = 3 * (a - first) as usize;
+            for (axis, values) in axes.iter_mut().enumerate() {
+                // SAFETY: the caller's contract.
+                values[l] = unsafe { *xyz.get_unchecked(p + axis) };
+            }
+        }
+        axes.map(Self::from_array)
+    }
 }
 
 impl Wide for Lanes {
@@ -403,6 +436,31 @@ mod zmm {
             // SAFETY: as above; the array holds 8 f64.
             unsafe { _mm512_storeu_pd(values.as_mut_ptr(), self.0) };
             values
+        }
+        #[inline(always)]
+        unsafe fn gather(values: &[f64], at: &[u32; LANES], offset: usize) -> Zmm {
+            // SAFETY: AVX-512F as above; each at[l] + offset lies in `values` (the caller's
+            // contract), so every lane reads inside it.
+            unsafe {
+                let index = _mm256_loadu_si256(at.as_ptr().cast());
+                Zmm(_mm512_i32gather_pd::<8>(index, values.as_ptr().add(offset)))
+            }
+        }
+        #[inline(always)]
+        unsafe fn gather_points(xyz: &[f64], at: &[u32; LANES], first: u32) -> [Zmm; 3] {
+            // SAFETY: AVX-512F and AVX2 as above; every lane's point lies in `xyz` (the
+            // caller's contract).
+            unsafe {
+                let at = _mm256_loadu_si256(at.as_ptr().cast());
+                let from = _mm256_sub_epi32(at, _mm256_set1_epi32(first as i32));
+                let index = _mm256_mullo_epi32(from, _mm256_set1_epi32(3));
+                let base = xyz.as_ptr();
+                [
+                    Zmm(_mm512_i32gather_pd::<8>(index, base)),
+                    Zmm(_mm512_i32gather_pd::<8>(index, base.add(1))),
+                    Zmm(_mm512_i32gather_pd::<8>(index, base.add(2))),
+                ]
+            }
         }
     }
 }
@@ -1060,6 +1118,11 @@ pub fn evaluate_blocks<K: BlockKernel>(
     let range = first_block..first_block + forces.len() / BLOCK_VALUES;
     let span = triangles.vertex_span(range.clone());
     assert!(
+        3 * positions.len() <= i32::MAX as usize,
+        "{} positions are more than a gather can index",
+        positions.len()
+    );
+    assert!(
         range.is_empty()
             || (span.start >= first_vertex && span.end <= first_vertex + positions.len()),
         "triangle blocks {range:?} use vertices {span:?}, outside the {} positions from {first_vertex}",
@@ -1186,22 +1249,16 @@ unsafe fn gather<W: Wide>(vertices: &[u32], base: usize, positions: Positions<'_
     let vertices: &[u32; LANES] = vertices[base..base + LANES]
         .try_into()
         .expect("a whole block");
-    let mut axes = [[0.0; LANES]; 3];
-    for (l, &v) in vertices.iter().enumerate() {
-        // SAFETY: v < positions.len() (the function's contract); the checks this skips cost a
-        // compare and a branch per lane and corner in the hottest loop.
-        let p = unsafe {
-            positions
-                .positions
-                .get_unchecked((v as usize).wrapping_sub(positions.first_vertex))
-        };
-        axes[0][l] = p.x;
-        axes[1][l] = p.y;
-        axes[2][l] = p.z;
-    }
-    [
-        W::from_array(axes[0]),
-        W::from_array(axes[1]),
-        W::from_array(axes[2]),
-    ]
+    // SAFETY: a `Vector3<f64>` is three f64 in a row (nalgebra's storage is `repr(C)`; the
+    // size is checked below), so the positions are 3·len f64.
+    const _: () = assert!(std::mem::size_of::<nalgebra::Vector3<f64>>() == 24);
+    let xyz = unsafe {
+        std::slice::from_raw_parts(
+            positions.positions.as_ptr().cast::<f64>(),
+            3 * positions.positions.len(),
+        )
+    };
+    // SAFETY: every v − first_vertex is a position (the function's contract; first_vertex <= v,
+    // so it fits a u32), and 3·positions.len() <= i32::MAX (asserted by `evaluate_blocks`).
+    unsafe { W::gather_points(xyz, vertices, positions.first_vertex as u32) }
 }
