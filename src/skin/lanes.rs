@@ -307,9 +307,10 @@ pub(crate) use zmm::Zmm;
 
 #[cfg(target_arch = "x86_64")]
 mod zmm {
-    //! Every operation here is an AVX-512F instruction. A [`Zmm`] is only made in code that runs
-    //! after [`super::InstructionSet::available`] found AVX-512F (the `*_avx512` variants), which
-    //! is what each `unsafe` block below relies on.
+    //! Every operation here is an AVX-512F instruction, but for the AVX2 arithmetic that forms
+    //! a gather's indices. A [`Zmm`] is only made in code that runs after
+    //! [`super::InstructionSet::available`] found AVX-512F and AVX2 (the `*_avx512` variants),
+    //! which is what each `unsafe` block below relies on.
     use super::{Real, Wide, LANES};
     use std::arch::x86_64::*;
     use std::ops::{Add, Div, Mul, Neg, Sub};
@@ -1053,9 +1054,13 @@ impl InstructionSet {
             let mut sets = Vec::new();
             #[cfg(target_arch = "x86_64")]
             {
+                // The AVX-512 variants are compiled with AVX2 and FMA too (a gather's indices
+                // are formed in AVX2).
                 if std::arch::is_x86_feature_detected!("avx512f")
                     && std::arch::is_x86_feature_detected!("avx512dq")
                     && std::arch::is_x86_feature_detected!("avx512vl")
+                    && std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
                 {
                     sets.push(InstructionSet::Avx512);
                 }
@@ -1129,8 +1134,8 @@ pub fn evaluate_blocks<K: BlockKernel>(
         positions.len()
     );
     let at = Positions {
-        positions,
-        first_vertex,
+        xyz: bytemuck::cast_slice(positions),
+        first_vertex: first_vertex as u32,
     };
     match isa {
         #[cfg(target_arch = "x86_64")]
@@ -1147,12 +1152,13 @@ pub fn evaluate_blocks<K: BlockKernel>(
     }
 }
 
-/// The positions of vertices `first_vertex..first_vertex + positions.len()`, m, which hold
+/// The positions of vertices `first_vertex..first_vertex + xyz.len() / 3`, m, which hold
 /// every vertex the blocks being evaluated use ([`evaluate_blocks`] asserts it).
 #[derive(Clone, Copy)]
 struct Positions<'a> {
-    positions: &'a [nalgebra::Vector3<f64>],
-    first_vertex: usize,
+    /// x, y, z of each vertex in turn.
+    xyz: &'a [f64],
+    first_vertex: u32,
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1249,16 +1255,7 @@ unsafe fn gather<W: Wide>(vertices: &[u32], base: usize, positions: Positions<'_
     let vertices: &[u32; LANES] = vertices[base..base + LANES]
         .try_into()
         .expect("a whole block");
-    // SAFETY: a `Vector3<f64>` is three f64 in a row (nalgebra's storage is `repr(C)`; the
-    // size is checked below), so the positions are 3·len f64.
-    const _: () = assert!(std::mem::size_of::<nalgebra::Vector3<f64>>() == 24);
-    let xyz = unsafe {
-        std::slice::from_raw_parts(
-            positions.positions.as_ptr().cast::<f64>(),
-            3 * positions.positions.len(),
-        )
-    };
-    // SAFETY: every v − first_vertex is a position (the function's contract; first_vertex <= v,
-    // so it fits a u32), and 3·positions.len() <= i32::MAX (asserted by `evaluate_blocks`).
-    unsafe { W::gather_points(xyz, vertices, positions.first_vertex as u32) }
+    // SAFETY: every v − first_vertex is a position (the function's contract), and
+    // xyz.len() = 3·positions.len() <= i32::MAX (asserted by `evaluate_blocks`).
+    unsafe { W::gather_points(positions.xyz, vertices, positions.first_vertex) }
 }
