@@ -16,7 +16,8 @@
 //! existed, still hold.
 //!
 //! Lane types: [`Lanes`], a plain array whose operations are loops the compiler vectorises
-//! (for AVX2 and the baseline), and [`Zmm`], an AVX-512 register driven by explicit intrinsics.
+//! (for AVX2 and the baseline), and [`Zmm`], an AVX-512 register driven by explicit intrinsics,
+//! which also gathers a block's points and forces by one instruction per axis ([`Wide::gather`]).
 //! The block loops are compiled for each and the step picks the widest the processor has at run
 //! time ([`InstructionSet::best`]). The hot code is written with macros and `#[inline(always)]`
 //! functions, never closures: a closure the inliner left out of an instruction-set variant kept
