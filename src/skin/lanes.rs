@@ -276,8 +276,8 @@ pub trait Wide: Real {
     /// The points `xyz[3·(at[l] − first) ..][..3]` by axis: x, y and z of each lane.
     ///
     /// # Safety
-    /// Every `at[l] − first` must be a point of `xyz` (first <= at[l], 3·(at[l] − first) + 2 <
-    /// xyz.len()), and `xyz.len()` at most `i32::MAX`.
+    /// Every `at[l] − first` must be a point of `xyz` (`first <= at[l]` and
+    /// `3·(at[l] − first) + 2 < xyz.len()`), and `xyz.len()` at most `i32::MAX`.
     #[inline(always)]
     unsafe fn gather_points(xyz: &[f64], at: &[u32; LANES], first: u32) -> [Self; 3] {
         let mut axes = [[0.0; LANES]; 3];
