@@ -1,5 +1,9 @@
 //! Command-line types (clap). Dispatch lives in [`crate::app`].
 
+// The doc comments here are also clap's `--help` text, where `<scene>` and `<stem>` are
+// placeholders for the user to read, not HTML tags.
+#![allow(rustdoc::invalid_html_tags)]
+
 use crate::mesh::LengthUnit;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;

@@ -2,7 +2,7 @@
 //!
 //! This module is the only place pixels become files. It draws with an orthographic or a
 //! perspective camera (perspective-correct interpolation of texture coordinates and colours), a
-//! z-buffer, 2×2 supersampling, and overlay lines; [`overlay`] shades with Lambert from a light
+//! z-buffer, 2×2 supersampling, and overlay lines; `overlay` shades with Lambert from a light
 //! at the camera, [`shade`] with Blinn–Phong and bump mapping from the texture layers of
 //! [`layers`]. Everything is computed in a fixed order, so the same inputs give the same pixels.
 //! (No rasterizer crate was taken: the ones on crates.io are GPU front ends or line/shape

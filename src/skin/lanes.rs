@@ -16,7 +16,7 @@
 //! existed, still hold.
 //!
 //! Lane types: [`Lanes`], a plain array whose operations are loops the compiler vectorises
-//! (for AVX2 and the baseline), and [`Zmm`], an AVX-512 register driven by explicit intrinsics,
+//! (for AVX2 and the baseline), and `Zmm`, an AVX-512 register driven by explicit intrinsics,
 //! which also gathers a block's points and forces by one instruction per axis ([`Wide::gather`]).
 //! The block loops are compiled for each and the step picks the widest the processor has at run
 //! time ([`InstructionSet::best`]). The hot code is written with macros and `#[inline(always)]`
@@ -251,7 +251,7 @@ impl Real for Lanes {
 }
 
 /// A [`Real`] of [`LANES`] lanes that loads from and stores to plain arrays: what the block
-/// loops are written in. [`Lanes`] everywhere; [`Zmm`] (AVX-512 registers, by explicit
+/// loops are written in. [`Lanes`] everywhere; `Zmm` (AVX-512 registers, by explicit
 /// intrinsics, so that no inlining or vector-width choice of the compiler can leave the kernel
 /// scalar) in the AVX-512 variants.
 pub trait Wide: Real {
