@@ -7,9 +7,9 @@
 //! than the widest in its block adds +0 from a block of zeros: a sum that starts at +0 can never
 //! be −0 (round to nearest), and x + (+0) = x for every other x, so the padding changes no bit.
 
-#[cfg(target_arch = "x86_64")]
-use super::lanes::Zmm;
 use super::lanes::{load, three, InstructionSet, Lanes, Wide, LANES};
+#[cfg(target_arch = "x86_64")]
+use super::lanes::{Ymm, Zmm};
 use super::model::MassModel;
 use nalgebra::Vector3;
 
@@ -157,7 +157,7 @@ fn advance_avx2(
     positions: &mut [Vector3<f64>],
     velocities: &mut [Vector3<f64>],
 ) {
-    advance::<Lanes>(inputs, first_block, positions, velocities)
+    advance::<Ymm>(inputs, first_block, positions, velocities)
 }
 
 #[inline(always)]

@@ -16,8 +16,10 @@
 //! existed, still hold.
 //!
 //! Lane types: [`Lanes`], a plain array whose operations are loops the compiler vectorises
-//! (for AVX2 and the baseline), and `Zmm`, an AVX-512 register driven by explicit intrinsics,
-//! which also gathers a block's points and forces by one instruction per axis ([`Wide::gather`]).
+//! (for the baseline), and, driven by explicit intrinsics, `Ymm`, two AVX2 registers, and
+//! `Zmm`, one AVX-512 register; these two also gather a block's points and forces by
+//! instruction ([`Wide::gather`]). Each lane type's every operation is checked against f64's,
+//! lane by lane, on zeros, NaN, infinities and a subnormal (the tests below).
 //! The block loops are compiled for each and the step picks the widest the processor has at run
 //! time ([`InstructionSet::best`]). The hot code is written with macros and `#[inline(always)]`
 //! functions, never closures: a closure the inliner left out of an instruction-set variant kept
@@ -251,9 +253,9 @@ impl Real for Lanes {
 }
 
 /// A [`Real`] of [`LANES`] lanes that loads from and stores to plain arrays: what the block
-/// loops are written in. [`Lanes`] everywhere; `Zmm` (AVX-512 registers, by explicit
-/// intrinsics, so that no inlining or vector-width choice of the compiler can leave the kernel
-/// scalar) in the AVX-512 variants.
+/// loops are written in. [`Lanes`] in the baseline variants; `Ymm` in the AVX2 ones and `Zmm`
+/// in the AVX-512 ones (by explicit intrinsics, so that no inlining or vector-width choice of
+/// the compiler can leave the kernel scalar).
 pub trait Wide: Real {
     fn from_array(values: [f64; LANES]) -> Self;
     fn to_array(self) -> [f64; LANES];
@@ -307,165 +309,13 @@ impl Wide for Lanes {
 pub(crate) use zmm::Zmm;
 
 #[cfg(target_arch = "x86_64")]
-mod zmm {
-    //! Every operation here is an AVX-512F instruction, but for the AVX2 arithmetic that forms
-    //! a gather's indices. A [`Zmm`] is only made in code that runs after
-    //! [`super::InstructionSet::available`] found AVX-512F and AVX2 (the `*_avx512` variants),
-    //! which is what each `unsafe` block below relies on.
-    use super::{Real, Wide, LANES};
-    use std::arch::x86_64::*;
-    use std::ops::{Add, Div, Mul, Neg, Sub};
+mod zmm;
 
-    /// Eight f64 in one AVX-512 register.
-    #[derive(Debug, Clone, Copy)]
-    pub struct Zmm(__m512d);
+#[cfg(target_arch = "x86_64")]
+pub(crate) use ymm::Ymm;
 
-    const _: () = assert!(LANES == 8, "a Zmm holds eight lanes");
-
-    macro_rules! zmm_operator {
-        ($trait:ident, $method:ident, $intrinsic:ident) => {
-            impl $trait for Zmm {
-                type Output = Zmm;
-                #[inline(always)]
-                fn $method(self, other: Zmm) -> Zmm {
-                    // SAFETY: AVX-512F is present wherever a Zmm exists (module docs).
-                    Zmm(unsafe { $intrinsic(self.0, other.0) })
-                }
-            }
-        };
-    }
-    zmm_operator!(Add, add, _mm512_add_pd);
-    zmm_operator!(Sub, sub, _mm512_sub_pd);
-    zmm_operator!(Mul, mul, _mm512_mul_pd);
-    zmm_operator!(Div, div, _mm512_div_pd);
-
-    /// A comparison into a mask (ordered: false where either lane is NaN).
-    macro_rules! zmm_compare {
-        ($method:ident, $predicate:ident) => {
-            #[inline(always)]
-            fn $method(self, other: Zmm) -> __mmask8 {
-                // SAFETY: as above.
-                unsafe { _mm512_cmp_pd_mask::<$predicate>(self.0, other.0) }
-            }
-        };
-    }
-
-    impl Neg for Zmm {
-        type Output = Zmm;
-        #[inline(always)]
-        fn neg(self) -> Zmm {
-            // Flips the sign bit, as scalar negation does (also of 0 and NaN).
-            // SAFETY: as above.
-            Zmm(unsafe {
-                _mm512_castsi512_pd(_mm512_xor_si512(
-                    _mm512_castpd_si512(self.0),
-                    _mm512_set1_epi64(i64::MIN),
-                ))
-            })
-        }
-    }
-
-    impl Zmm {
-        #[inline(always)]
-        fn blend(mask: __mmask8, then: Zmm, otherwise: Zmm) -> Zmm {
-            // SAFETY: as above.
-            Zmm(unsafe { _mm512_mask_blend_pd(mask, otherwise.0, then.0) })
-        }
-    }
-
-    impl Real for Zmm {
-        #[inline(always)]
-        fn splat(value: f64) -> Zmm {
-            // SAFETY: as above.
-            Zmm(unsafe { _mm512_set1_pd(value) })
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Zmm {
-            // SAFETY: as above.
-            Zmm(unsafe { _mm512_sqrt_pd(self.0) })
-        }
-        #[inline(always)]
-        fn abs(self) -> Zmm {
-            // SAFETY: as above.
-            Zmm(unsafe { _mm512_abs_pd(self.0) })
-        }
-        #[inline(always)]
-        fn max(self, other: Zmm) -> Zmm {
-            // f64::max: a NaN loses. vmaxpd returns its second operand when either is NaN, so
-            // put `other` second and take `self` where `other` is NaN.
-            // SAFETY: as above.
-            unsafe {
-                let other_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(other.0, other.0);
-                Zmm::blend(other_nan, self, Zmm(_mm512_max_pd(self.0, other.0)))
-            }
-        }
-        #[inline(always)]
-        fn max_number(self, other: Zmm) -> Zmm {
-            // Without NaNs, vmaxpd is f64::max (and no operand here is −0: moduli and flags are
-            // +0 or more).
-            // SAFETY: as above.
-            Zmm(unsafe { _mm512_max_pd(self.0, other.0) })
-        }
-        type Mask = __mmask8;
-        zmm_compare!(le, _CMP_LE_OQ);
-        zmm_compare!(ge, _CMP_GE_OQ);
-        zmm_compare!(gt, _CMP_GT_OQ);
-        zmm_compare!(eq, _CMP_EQ_OQ);
-        #[inline(always)]
-        fn select(mask: __mmask8, then: Zmm, otherwise: Zmm) -> Zmm {
-            Zmm::blend(mask, then, otherwise)
-        }
-        #[inline(always)]
-        fn add_where(self, mask: __mmask8, addend: Zmm) -> Zmm {
-            // SAFETY: as above.
-            Zmm(unsafe { _mm512_mask_add_pd(self.0, mask, self.0, addend.0) })
-        }
-        #[inline(always)]
-        fn all(mask: __mmask8) -> bool {
-            mask == 0xFF
-        }
-    }
-
-    impl Wide for Zmm {
-        #[inline(always)]
-        fn from_array(values: [f64; LANES]) -> Zmm {
-            // SAFETY: as above; the array holds LANES = 8 f64.
-            Zmm(unsafe { _mm512_loadu_pd(values.as_ptr()) })
-        }
-        #[inline(always)]
-        fn to_array(self) -> [f64; LANES] {
-            let mut values = [0.0; LANES];
-            // SAFETY: as above; the array holds 8 f64.
-            unsafe { _mm512_storeu_pd(values.as_mut_ptr(), self.0) };
-            values
-        }
-        #[inline(always)]
-        unsafe fn gather(values: &[f64], at: &[u32; LANES], offset: usize) -> Zmm {
-            // SAFETY: AVX-512F as above; each at[l] + offset lies in `values` (the caller's
-            // contract), so every lane reads inside it.
-            unsafe {
-                let index = _mm256_loadu_si256(at.as_ptr().cast());
-                Zmm(_mm512_i32gather_pd::<8>(index, values.as_ptr().add(offset)))
-            }
-        }
-        #[inline(always)]
-        unsafe fn gather_points(xyz: &[f64], at: &[u32; LANES], first: u32) -> [Zmm; 3] {
-            // SAFETY: AVX-512F and AVX2 as above; every lane's point lies in `xyz` (the
-            // caller's contract).
-            unsafe {
-                let at = _mm256_loadu_si256(at.as_ptr().cast());
-                let from = _mm256_sub_epi32(at, _mm256_set1_epi32(first as i32));
-                let index = _mm256_mullo_epi32(from, _mm256_set1_epi32(3));
-                let base = xyz.as_ptr();
-                [
-                    Zmm(_mm512_i32gather_pd::<8>(index, base)),
-                    Zmm(_mm512_i32gather_pd::<8>(index, base.add(1))),
-                    Zmm(_mm512_i32gather_pd::<8>(index, base.add(2))),
-                ]
-            }
-        }
-    }
-}
+#[cfg(target_arch = "x86_64")]
+mod ymm;
 
 /// The two-phase law's constants for a triangle (Pa, Pa, strain, factor).
 #[derive(Debug, Clone, Copy)]
@@ -1183,7 +1033,7 @@ fn blocks_avx2<K: BlockKernel>(
     forces: &mut [f64],
     stretch_across: &mut [f64],
 ) -> StepSummary {
-    blocks::<K, Lanes>(triangles, first_block, positions, forces, stretch_across)
+    blocks::<K, Ymm>(triangles, first_block, positions, forces, stretch_across)
 }
 
 #[inline(always)]
@@ -1259,4 +1109,125 @@ unsafe fn gather<W: Wide>(vertices: &[u32], base: usize, positions: Positions<'_
     // SAFETY: every v − first_vertex is a position (the function's contract), and
     // xyz.len() = 3·positions.len() <= i32::MAX (asserted by `evaluate_blocks`).
     unsafe { W::gather_points(positions.xyz, vertices, positions.first_vertex) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Zeros of both signs, NaN, infinities, a subnormal and ordinary numbers.
+    const SPECIAL: [f64; LANES] = [
+        0.0,
+        -0.0,
+        1.5,
+        -2.25,
+        f64::NAN,
+        f64::INFINITY,
+        -f64::INFINITY,
+        1e-310,
+    ];
+
+    fn same(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    fn assert_lanes(what: &str, got: impl Wide, want: impl Fn(usize) -> f64) {
+        for (l, value) in got.to_array().into_iter().enumerate() {
+            assert!(
+                same(value, want(l)),
+                "{what}, lane {l}: {value} where f64 gives {}",
+                want(l)
+            );
+        }
+    }
+
+    /// Every operation of `W`, lane by lane, against f64's on every pair of special values.
+    fn matches_f64<W: Wide>() {
+        let a = SPECIAL;
+        for shift in 0..LANES {
+            let b: [f64; LANES] = std::array::from_fn(|l| SPECIAL[(l + shift) % LANES]);
+            let (x, y) = (W::from_array(a), W::from_array(b));
+            assert_lanes("+", x + y, |l| a[l] + b[l]);
+            assert_lanes("−", x - y, |l| a[l] - b[l]);
+            assert_lanes("×", x * y, |l| a[l] * b[l]);
+            assert_lanes("÷", x / y, |l| a[l] / b[l]);
+            assert_lanes("neg", -y, |l| -b[l]);
+            assert_lanes("sqrt", y.sqrt(), |l| b[l].sqrt());
+            assert_lanes("abs", y.abs(), |l| b[l].abs());
+            // Of +0 and −0, f64::max may return either (its documentation leaves it open, and
+            // it differs between scalar and vector code); no kernel takes the max of zeros of opposite signs.
+            let zeros = |l: usize| a[l] == 0.0 && b[l] == 0.0;
+            let max = x.max(y).to_array();
+            assert_lanes("max", W::from_array(max), |l| {
+                if zeros(l) {
+                    max[l]
+                } else {
+                    a[l].max(b[l])
+                }
+            });
+            let pick = |m: W::Mask| W::select(m, x, y);
+            assert_lanes(
+                "le",
+                pick(x.le(y)),
+                |l| if a[l] <= b[l] { a[l] } else { b[l] },
+            );
+            assert_lanes(
+                "ge",
+                pick(x.ge(y)),
+                |l| if a[l] >= b[l] { a[l] } else { b[l] },
+            );
+            assert_lanes(
+                "gt",
+                pick(x.gt(y)),
+                |l| if a[l] > b[l] { a[l] } else { b[l] },
+            );
+            assert_lanes(
+                "eq",
+                pick(x.eq(y)),
+                |l| if a[l] == b[l] { a[l] } else { b[l] },
+            );
+            let sum = x.add_where(x.gt(y), y);
+            assert_lanes("add_where", sum, |l| {
+                if a[l] > b[l] {
+                    a[l] + b[l]
+                } else {
+                    a[l]
+                }
+            });
+            assert!(!W::all(x.eq(y)));
+            let numbers: [f64; LANES] = std::array::from_fn(|l| b[l].abs().min(1e300));
+            let z = W::from_array(numbers);
+            assert_lanes("max_number", z.max_number(W::splat(1.5)), |l| {
+                numbers[l].max(1.5)
+            });
+        }
+        assert!(W::all(W::splat(1.0).eq(W::splat(1.0))));
+        let values: Vec<f64> = (0..60).map(f64::from).collect();
+        let at = [9, 0, 3, 17, 5, 5, 12, 1];
+        // SAFETY: every index + 2 and every 3·(index − 0) + 2 lies in the 60 values.
+        let gathered = unsafe { W::gather(&values, &at, 2) };
+        assert_lanes("gather", gathered, |l| values[at[l] as usize + 2]);
+        // SAFETY: as above.
+        let points = unsafe { W::gather_points(&values, &at, 0) };
+        for (axis, lanes) in points.into_iter().enumerate() {
+            assert_lanes("gather_points", lanes, |l| {
+                values[3 * at[l] as usize + axis]
+            });
+        }
+    }
+
+    #[test]
+    fn every_lane_type_does_what_f64_does_lane_by_lane() {
+        matches_f64::<Lanes>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            let sets = InstructionSet::available();
+            if sets.contains(&InstructionSet::Avx2) {
+                matches_f64::<Ymm>();
+            }
+            if sets.contains(&InstructionSet::Avx512) {
+                matches_f64::<Zmm>();
+            }
+        }
+    }
 }
