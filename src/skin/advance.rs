@@ -276,10 +276,12 @@ fn deinterleave<W: Wide>(values: &[Vector3<f64>]) -> [W; 3] {
 mod tests {
     use super::*;
 
-    /// Two blocks of vertices, the second's corners deeper; its largest start is 100.
+    /// Two blocks of vertices, one corner each in the first and two each in the second; the
+    /// largest start is 100.
     fn rows() -> CornerRows {
-        let offsets: Vec<u32> = (0..=2 * LANES as u32)
-            .map(|j| j.min(8) + j.saturating_sub(8) * 2)
+        let lanes = LANES as u32;
+        let offsets: Vec<u32> = (0..=2 * lanes)
+            .map(|j| j.min(lanes) + j.saturating_sub(lanes) * 2)
             .collect();
         let starts: Vec<u32> = (0..offsets[2 * LANES]).map(|k| 100 - k).collect();
         CornerRows::new(&offsets, &starts, 0)

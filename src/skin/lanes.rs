@@ -1155,11 +1155,13 @@ mod tests {
             assert_lanes("sqrt", y.sqrt(), |l| b[l].sqrt());
             assert_lanes("abs", y.abs(), |l| b[l].abs());
             // Of +0 and −0, f64::max may return either (its documentation leaves it open, and
-            // it differs between scalar and vector code); no kernel takes the max of zeros of opposite signs.
-            let zeros = |l: usize| a[l] == 0.0 && b[l] == 0.0;
+            // it differs between scalar and vector code); no kernel takes the max of zeros of
+            // opposite signs.
+            let opposite_zeros =
+                |l: usize| a[l] == 0.0 && b[l] == 0.0 && a[l].to_bits() != b[l].to_bits();
             let max = x.max(y).to_array();
             assert_lanes("max", W::from_array(max), |l| {
-                if zeros(l) {
+                if opposite_zeros(l) {
                     max[l]
                 } else {
                     a[l].max(b[l])
