@@ -500,17 +500,17 @@ pub fn rosette<R: Real>(rest: &RosetteRest<R>, x: &Corners<R>) -> RosetteRespons
         .if_gt(law.transition_strain, one, zero);
     // Tangent moduli are never NaN (each is a material modulus, maybe times κ).
     let stiffness_pa = law.tangent_pa(l1).max_number(law.tangent_pa(l2));
+    let forces_n = [f0, f1, f2];
     if R::all(alive) {
         // Nothing to zero (nearly always): the selects below would return these same values.
         return RosetteResponse {
-            forces_n: [f0, f1, f2],
+            forces_n,
             strains: [l1, l2],
             stress_pa: [s1, s2],
             stiffness_pa,
             past_knee: knee,
         };
     }
-    let forces_n = [f0, f1, f2];
     RosetteResponse {
         forces_n: three!(|c| three!(|k| live(alive, forces_n[c][k], 0.0))),
         strains: [live(alive, l1, 0.0), live(alive, l2, 0.0)],
@@ -1052,9 +1052,9 @@ fn blocks<K: BlockKernel, W: Wide>(
         // one caller; padding repeats pushed indices).
         let x = unsafe {
             [
-                gather::<W>(&triangles.corner_vertices[0], base, positions),
-                gather::<W>(&triangles.corner_vertices[1], base, positions),
-                gather::<W>(&triangles.corner_vertices[2], base, positions),
+                corner_points::<W>(&triangles.corner_vertices[0], base, positions),
+                corner_points::<W>(&triangles.corner_vertices[1], base, positions),
+                corner_points::<W>(&triangles.corner_vertices[2], base, positions),
             ]
         };
         // A loop of the kernel's constant count, unrolled: the columns stay in registers.
@@ -1102,7 +1102,11 @@ pub(crate) fn load<W: Wide>(values: &[f64], base: usize) -> W {
 /// Every vertex index in the block must lie in `positions` ([`evaluate_blocks`] asserts that of
 /// all the blocks it evaluates, once).
 #[inline(always)]
-unsafe fn gather<W: Wide>(vertices: &[u32], base: usize, positions: Positions<'_>) -> [W; 3] {
+unsafe fn corner_points<W: Wide>(
+    vertices: &[u32],
+    base: usize,
+    positions: Positions<'_>,
+) -> [W; 3] {
     let vertices: &[u32; LANES] = vertices[base..base + LANES]
         .try_into()
         .expect("a whole block");
