@@ -187,6 +187,32 @@ fn print_line_forms(mut scene: skinage::scene::Scene, map: Option<&std::path::Pa
             group.iter().map(|f| f.deepest_m).fold(0.0, f64::max) * 1e6,
         );
     }
+    // The crow's feet as the split before counted them: every periorbital line whose centroid
+    // lies lateral of the nearer eye's middle (lateral-half lid lines included).
+    let by_middle: Vec<&LineForm> = forms
+        .iter()
+        .filter(|f| {
+            use skinage::plasticity::line_forms::LineKind;
+            matches!(
+                f.kind,
+                LineKind::CrowsFeet | LineKind::LowerLid | LineKind::UpperLid
+            ) && f.centroid_lateral_of_eye_middle_m > 0.0
+        })
+        .collect();
+    let total: f64 = by_middle
+        .iter()
+        .map(|f| f.length_m)
+        .sum::<f64>()
+        .max(1e-300);
+    let mean =
+        |x: fn(&LineForm) -> f64| by_middle.iter().map(|f| x(f) * f.length_m).sum::<f64>() / total;
+    println!(
+        "crow's feet split at the eye's middle: {} lines, {:.0} mm, canthus ray {:4.1}°, lateral {:3.0} %",
+        by_middle.len(),
+        total * 1e3,
+        mean(|f| f.canthus_ray_deg),
+        mean(|f| f.lateral_fraction) * 100.0
+    );
     // Each eye line: its centroid from the nearer lateral canthus (mm, x lateral-positive).
     let all = line_forms(mesh, &anatomy.vertex_regions, &frame, &last.lines);
     for (line, form) in last.lines.iter().zip(&all) {

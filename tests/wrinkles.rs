@@ -301,12 +301,98 @@ fn default_face_glabellar_lines_are_vertical() {
     check_glabella(&forms(&default_life().1), "default");
 }
 
+/// Crow's feet counted lateral of the canthus (10 lines, 19.6° off the ray, 92 % lateral at the
+/// last measure); split at the eye's middle, as before, the same run's would be 18 lines, 29.0°
+/// and 66 % (`form_probe --lines` prints both; docs/wrinkles.md).
 #[test]
-#[ignore = "known failure: crow's feet 29° mean off the canthus ray (66 % lateral, 18 lines, 27-87° \
-            from horizontal): the fan about the eye corner digs lateral of it, but the lines run \
-            steeper than the rays, the upper ones up to 60-87° (docs/wrinkles.md)"]
 fn default_face_crows_feet_fan_from_the_canthus() {
     check_crows_feet(&forms(&default_life().1), "default");
+}
+
+/// Crow's feet are the lateral canthal lines: a line whose centroid lies lateral of the
+/// lateral canthus is one, a line on the lid medial of it (even on the lid's lateral half) is
+/// a lid line. On a flat sheet, in the face's frame (x toward the left eye, y up), the right
+/// eye from (−43, 0) mm (lateral canthus) to (−18, 4) mm, the left mirrored.
+#[test]
+fn crows_feet_lie_lateral_of_the_lateral_canthus_and_lid_lines_medial_of_it() {
+    use nalgebra::{Point2, Point3, Vector3};
+    use skinage::plasticity::{LineSample, WrinkleLine};
+    let obj = "v -0.1 -0.1 0\nv 0.1 -0.1 0\nv 0.1 0.1 0\nv -0.1 0.1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
+    let mesh = skinage::mesh::parse_obj(
+        std::path::Path::new("sheet.obj"),
+        obj,
+        skinage::mesh::LoadOptions {
+            unit: skinage::mesh::LengthUnit::M,
+            scale: 1.0,
+        },
+    )
+    .unwrap()
+    .0;
+    let regions = vec![Region::Periorbital; mesh.vertex_count()];
+    let at = |x_mm: f64, y_mm: f64| Point3::new(x_mm * 1e-3, y_mm * 1e-3, 0.0);
+    let frame = FaceFrame {
+        origin: Point3::origin(),
+        horizontal: Vector3::x(),
+        vertical: Vector3::y(),
+        right_canthus: at(-43.0, 0.0),
+        left_canthus: at(43.0, 0.0),
+        right_inner: at(-18.0, 4.0),
+        left_inner: at(18.0, 4.0),
+    };
+    let line = |points: &[(f64, f64)]| WrinkleLine {
+        samples: points
+            .iter()
+            .map(|&(x, y)| LineSample {
+                position_m: at(x, y),
+                uv: Point2::origin(),
+                triangle: 0,
+                depth_m: 100e-6,
+                half_width_m: 0.5e-3,
+            })
+            .collect(),
+    };
+    // Along the ray 30° above the lateral one from the right canthus, 3 to 13 mm out.
+    let ray: Vec<(f64, f64)> = (3..=13)
+        .map(|r| {
+            let (s, c) = 30f64.to_radians().sin_cos();
+            (-43.0 - r as f64 * c, r as f64 * s)
+        })
+        .collect();
+    let lines = [
+        line(&ray),
+        // On the right lower lid, 6 mm medial of the corner and 2 mm below it: lateral of the
+        // eye's middle (−30.5 mm), where the split at the middle counted it a crow's foot.
+        line(&[(-39.0, -2.0), (-37.0, -2.0), (-35.0, -2.0)]),
+        // On the left upper lid, 3 mm medial of the corner.
+        line(&[(38.0, 6.0), (40.0, 6.0), (42.0, 6.0)]),
+    ];
+    let forms = line_forms(&mesh, &regions, &frame, &lines);
+    let kinds: Vec<LineKind> = forms.iter().map(|f| f.kind).collect();
+    assert_eq!(
+        kinds,
+        [LineKind::CrowsFeet, LineKind::LowerLid, LineKind::UpperLid]
+    );
+    // The ray: on it, all of it lateral, its centroid 8 mm out, 6.928 mm lateral.
+    let foot = forms[0];
+    assert!(foot.canthus_ray_deg < 1e-6 && foot.lateral_fraction == 1.0);
+    assert!((foot.centroid_lateral_of_canthus_m - 8e-3 * 30f64.to_radians().cos()).abs() < 1e-12);
+    // The lower-lid line: 6 mm medial of the canthus, 6.5 mm lateral of the eye's middle, none
+    // of it lateral, horizontal; its two segments (middles 5 and 7 mm medial of the corner,
+    // 2 mm below it) run atan(2/5) and atan(2/7) off the rays to them: 18.873° on average.
+    let lid = forms[1];
+    assert!((lid.centroid_lateral_of_canthus_m + 6e-3).abs() < 1e-12);
+    assert!((lid.centroid_lateral_of_eye_middle_m - 6.5e-3).abs() < 1e-12);
+    assert_eq!(lid.lateral_fraction, 0.0);
+    assert!(lid.angle_from_horizontal_deg.abs() < 1e-9);
+    let expected = 0.5 * ((2.0f64 / 5.0).atan() + (2.0f64 / 7.0).atan()).to_degrees();
+    assert!((expected - 18.873).abs() < 1e-3);
+    assert!(
+        (lid.canthus_ray_deg - expected).abs() < 1e-9,
+        "{}",
+        lid.canthus_ray_deg
+    );
+    assert!(forms[2].centroid_lateral_of_canthus_m < 0.0);
+    assert!(forms[2].centroid_lateral_of_eye_middle_m > 0.0);
 }
 
 #[test]

@@ -10,9 +10,14 @@
 //!
 //! **Regions**: a line belongs to the region (of its samples' triangles, by the majority of
 //! their corners) where most of its length lies. Periorbital lines are split by the eye nearer
-//! to their centroid: those whose centroid lies lateral to the middle of that eye (between its
-//! corners) are crow's feet, the others lower-lid lines when below the eye and upper-lid lines
-//! above.
+//! to their centroid: those whose centroid lies lateral of that eye's lateral canthus are
+//! crow's feet, the others lower-lid lines when below the eye's middle (between its corners)
+//! and upper-lid lines above. Crow's feet are the lateral canthal lines, the lines that fan
+//! from the outer eye corner over the skin lateral of it (Carruthers et al., "A validated
+//! grading scale for crow's feet", Dermatol Surg 2008;34 Suppl 2:S173); lines whose middle lies
+//! medial of the corner lie on the lids. (Before, the split was at the eye's middle, so lines
+//! on the lateral half of each lid counted as crow's feet; [`LineForm`] keeps both distances so
+//! either split can be reported.)
 //! **Against the canthus**: a crow's foot's ray angle is the length-weighted mean angle between
 //! each segment and the ray from the lateral canthus to the segment's middle (axial, in
 //! [0°, 90°]); its lateral fraction is the share of its length beyond the canthus (farther from
@@ -108,6 +113,11 @@ pub struct LineForm {
     pub canthus_ray_deg: f64,
     /// Crow's feet: the share of the length beyond the lateral canthus.
     pub lateral_fraction: f64,
+    /// Periorbital lines: how far the centroid lies lateral of the nearer eye's lateral
+    /// canthus (negative medial of it), m; 0 elsewhere.
+    pub centroid_lateral_of_canthus_m: f64,
+    /// Periorbital lines: how far the centroid lies lateral of the nearer eye's middle, m.
+    pub centroid_lateral_of_eye_middle_m: f64,
     pub deepest_m: f64,
 }
 
@@ -176,6 +186,8 @@ fn line_form(triangle_regions: &[Region], frame: &FaceFrame, line: &WrinkleLine)
         angle_from_horizontal_deg: axial_angle_deg(axis[0], axis[1]),
         canthus_ray_deg: 0.0,
         lateral_fraction: 0.0,
+        centroid_lateral_of_canthus_m: 0.0,
+        centroid_lateral_of_eye_middle_m: 0.0,
         deepest_m,
     };
     if region != Region::Periorbital {
@@ -196,7 +208,9 @@ fn line_form(triangle_regions: &[Region], frame: &FaceFrame, line: &WrinkleLine)
     } else {
         (left, left_mid, 1.0)
     };
-    form.kind = if (cx - middle.0) * lateral_sign > 0.0 {
+    form.centroid_lateral_of_canthus_m = (cx - canthus.0) * lateral_sign;
+    form.centroid_lateral_of_eye_middle_m = (cx - middle.0) * lateral_sign;
+    form.kind = if form.centroid_lateral_of_canthus_m > 0.0 {
         LineKind::CrowsFeet
     } else if cy < middle.1 {
         LineKind::LowerLid
