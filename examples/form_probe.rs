@@ -235,9 +235,18 @@ fn print_line_forms(mut scene: skinage::scene::Scene, map: Option<&std::path::Pa
             frame.plane(&frame.left_canthus)
         };
         let (dx, dy) = ((cx - canthus.0) * cx.signum(), cy - canthus.1);
+        // How far from the corner the line reaches (its farthest sample, in the face's plane).
+        let reach_m = line
+            .samples
+            .iter()
+            .map(|s| {
+                let (px, py) = frame.plane(&s.position_m);
+                (px - canthus.0).hypot(py - canthus.1)
+            })
+            .fold(0.0, f64::max);
         println!(
-            "  {:10} centroid {:6.1} mm lateral, {:6.1} mm up of the canthus: {:5.1} mm, {:3.0}° from horizontal, {:3.0}° off the ray, {:3.0} % lateral",
-            form.kind.as_str(), dx * 1e3, dy * 1e3, form.length_m * 1e3, form.angle_from_horizontal_deg, form.canthus_ray_deg, form.lateral_fraction * 100.0
+            "  {:10} centroid {:6.1} mm lateral, {:6.1} mm up of the canthus: {:5.1} mm, {:3.0}° from horizontal, {:3.0}° off the ray, {:3.0} % lateral, reaches {:4.1} mm from the corner",
+            form.kind.as_str(), dx * 1e3, dy * 1e3, form.length_m * 1e3, form.angle_from_horizontal_deg, form.canthus_ray_deg, form.lateral_fraction * 100.0, reach_m * 1e3
         );
     }
     let deepest = last.depth_vertex_m.iter().copied().fold(0.0, f64::max);
