@@ -1,8 +1,8 @@
 //! Where each expression compresses the skin near the eyes and brows: at the end of each
 //! repertoire expression's hold, the bulge-weighted and the plain mean compression tensor K
 //! (`plasticity::fields`) in the face's frame (xx horizontal, yy vertical) over a few zones
-//! (periorbital triangles lateral to the right or mirrored left canthus, below or above the eye;
-//! glabella; forehead), and how many triangles bulge there (> 1 µm).
+//! (periorbital triangles lateral to the right or mirrored left canthus, below or above the eye,
+//! the upper lid's lateral 6 mm; glabella; forehead), and how many triangles bulge there (> 1 µm).
 //!
 //! With `--lines`, instead: the scene's life run to its last age (no render, no separate
 //! expression records) and the form of every recorded wrinkle line there
@@ -49,6 +49,9 @@ fn main() {
             Region::Periorbital => {
                 if x < canthus.0 {
                     Some("crows_feet")
+                } else if x < canthus.0 + 0.006 && y > canthus.1 {
+                    // The upper lid's lateral end, where the fan hands over to the lids.
+                    Some("upper_lid_corner")
                 } else if y < canthus.1.min(inner.1) {
                     Some("lower_lid")
                 } else {
@@ -64,6 +67,7 @@ fn main() {
         "crows_feet",
         "lower_lid",
         "upper_lid",
+        "upper_lid_corner",
         "glabella",
         "forehead",
     ];
@@ -106,14 +110,20 @@ fn main() {
             let k = triangle_compression(rest, deformed);
             let (h, v) = (frame.horizontal, frame.vertical);
             let d = run.hold_end_bulge_m[t];
+            // xy mirrored onto the right side, as the zones are.
+            let mirror = if frame.plane(&centroid(mesh, t)).0 > 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
             let s = &mut sums[zi];
             s[0] += d * (h.transpose() * k * h)[0];
             s[1] += d * (v.transpose() * k * v)[0];
-            s[2] += d * (h.transpose() * k * v)[0];
+            s[2] += mirror * d * (h.transpose() * k * v)[0];
             s[3] += d;
             s[6] += (h.transpose() * k * h)[0];
             s[7] += (v.transpose() * k * v)[0];
-            s[8] += (h.transpose() * k * v)[0];
+            s[8] += mirror * (h.transpose() * k * v)[0];
             s[4] += 1.0;
             if d > 1e-6 {
                 s[5] += 1.0;
@@ -137,8 +147,11 @@ fn main() {
         );
         for (name, s) in names.iter().zip(&sums) {
             let w = s[3].max(1e-30);
+            // The bulge-weighted compression's major axis, degrees from horizontal (the lines
+            // run perpendicular to it).
+            let axis_deg = 0.5 * (2.0 * s[2]).atan2(s[0] - s[1]).to_degrees();
             println!(
-                "{:12} {:10}: {:5.0} tris, {:5.0} bulge, mean bulge {:6.1} um; K xx {:6.4} yy {:6.4} xy {:7.4}; unweighted {:6.4} {:6.4} {:7.4}",
+                "{:12} {:10}: {:5.0} tris, {:5.0} bulge, mean bulge {:6.1} um; K xx {:6.4} yy {:6.4} xy {:7.4} (axis {axis_deg:4.0}°); unweighted {:6.4} {:6.4} {:7.4}",
                 expression.name,
                 name,
                 s[4],
