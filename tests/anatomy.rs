@@ -634,3 +634,57 @@ fn the_eyes_sphincter_takes_its_fissure_from_the_faces_eye_corners() {
         }
     }
 }
+
+/// The corrugator supercilii on the atlas's own face (the canonical face, where the warp is the
+/// identity) at its dissected size: arising 3–14 mm from the midline and reaching no farther
+/// than 43 mm from it ("Anatomy of the corrugator supercilii muscle: part I", Plast Reconstr
+/// Surg, PMID 18040200; Park et al. 2003, Arch Facial Plast Surg 5:412), 12.6 mm wide on
+/// average (50 hemibrows, Surg Radiol Anat), narrowing toward its insertion in the mid-brow
+/// skin.
+#[test]
+#[ignore = "known failure: the atlas's corrugator is 5 mm across at its origin; drawn at its \
+            dissected size it ties 23 vertices a side of the aging scene's face (15 now) but adds \
+            oblique glabellar and forehead lines there and no vertical ones on the test faces, so it \
+            is not shipped (docs/wrinkles.md)"]
+fn the_corrugator_has_its_dissected_size_on_the_atlas_face() {
+    let scene = scene_until_muscles("canonical_refined.toml");
+    let products = skinage::pipeline::run_products(&scene).unwrap();
+    let anatomy = products.anatomy.as_ref().unwrap();
+    let side = |name: &str| {
+        let m = anatomy.muscles.iter().find(|m| m.name == name).unwrap();
+        // key_points[across][along]: row 0 is the origin, the last row the insertion.
+        let row = |j: usize| [m.key_points[0][j].position_m, m.key_points[1][j].position_m];
+        (row(0), row(m.key_points[0].len() - 1))
+    };
+    let (right_origin, right_insertion) = side("corrugator_supercilii_right");
+    let (left_origin, left_insertion) = side("corrugator_supercilii_left");
+    let mid = |p: [Point3<f64>; 2]| Point3::from((p[0].coords + p[1].coords) * 0.5);
+    // Mirror twins on a symmetric face: half their distance is the distance from the midline.
+    let from_midline_mm =
+        |r: [Point3<f64>; 2], l: [Point3<f64>; 2]| 0.5 * (mid(r) - mid(l)).norm() * 1e3;
+    let across_mm = |p: [Point3<f64>; 2]| (p[1] - p[0]).norm() * 1e3;
+    let origin_mm = from_midline_mm(right_origin, left_origin);
+    let insertion_mm = from_midline_mm(right_insertion, left_insertion);
+    assert!(
+        (3.0..=14.0).contains(&origin_mm),
+        "origin {origin_mm:.1} mm from the midline"
+    );
+    assert!(
+        (23.0..=43.0).contains(&insertion_mm),
+        "insertion {insertion_mm:.1} mm from the midline"
+    );
+    for (what, origin, insertion) in [
+        ("right", right_origin, right_insertion),
+        ("left", left_origin, left_insertion),
+    ] {
+        let (wide, narrow) = (across_mm(origin), across_mm(insertion));
+        assert!(
+            (8.0..=14.0).contains(&wide),
+            "{what}: {wide:.1} mm across at the origin"
+        );
+        assert!(
+            (4.0..wide).contains(&narrow),
+            "{what}: {narrow:.1} mm across at the insertion"
+        );
+    }
+}

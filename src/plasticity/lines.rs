@@ -11,11 +11,19 @@
 //! midpoint (RK2) steps of `step_m` metres on the skin, along the eigenvector of the smaller
 //! compression (perpendicular to the dominant compression: a fold's crest runs across the
 //! direction the skin shortens). A line stops where the permanent depth falls below
-//! `min_depth_m`, where the compression is nearly isotropic (coherence
+//! `min_depth_m` or below `min_depth_of_seed` (one half) of its seed's depth, where the
+//! compression is nearly isotropic (coherence
 //! (κ₁ − κ₂)/(κ₁ + κ₂) below `min_coherence`: no direction to fold in), where it turns by more
 //! than `max_turn_deg` in one step (a singular point of the field), where it leaves the chart,
 //! or where it comes within half the separation of another line (or of itself, farther back).
 //! Lines shorter than `min_length_bands` band sizes are dropped.
+//!
+//! **A furrow ends where it has grown shallow against itself.** With the absolute stop alone
+//! a line is traced as far as any depth reaches, so a deep furrow runs on out of its region
+//! across any skin whose own depth stays above the floor. Stopping also where the
+//! depth falls below half the seed's (the furrow's deepest point, since seeds go deepest
+//! first) ends it at its half depth, as a furrow's width is read at half its depth; a shallow
+//! line seeded near the floor is still bounded by the floor.
 //!
 //! **The depth thresholds** (seed 132 µm, stop 66 µm) keep a line a wrinkle and not a part of
 //! the skin's own relief lines (10–40 µm deep, 20 to 80 years: [`crate::render::skin_relief`]).
@@ -49,6 +57,10 @@ pub struct LineSettings {
     pub step_m: f64,
     /// A line stops where the permanent depth is below this, m.
     pub min_depth_m: f64,
+    /// A line also stops where the depth falls below this fraction of its seed's: a furrow
+    /// ends where it has grown shallow against its own deepest point, not only where the
+    /// field falls below an absolute floor.
+    pub min_depth_of_seed: f64,
     /// Lines start only where the depth is at least this, m.
     pub seed_depth_m: f64,
     /// Separation between neighbouring lines, in band sizes.
@@ -68,6 +80,7 @@ impl Default for LineSettings {
         LineSettings {
             step_m: 0.5e-3,
             min_depth_m: 66e-6,
+            min_depth_of_seed: 0.5,
             seed_depth_m: 132e-6,
             spacing_bands: 2.5,
             min_length_bands: 2.0,
@@ -93,6 +106,7 @@ impl LineSettings {
     pub fn encode_into(&self, w: &mut CanonicalWriter) {
         w.f64(self.step_m)
             .f64(self.min_depth_m)
+            .f64(self.min_depth_of_seed)
             .f64(self.seed_depth_m)
             .f64(self.spacing_bands)
             .f64(self.min_length_bands)
@@ -385,6 +399,9 @@ fn trace(
     settings: &LineSettings,
 ) -> Vec<Traced> {
     let h = settings.step_m;
+    let floor_m = settings
+        .min_depth_m
+        .max(settings.min_depth_of_seed * first.depth_m);
     let cos_turn = settings.max_turn_deg.to_radians().cos();
     let steps = (settings.max_length_m / h).ceil() as usize;
     let mut out: Vec<Traced> = Vec::new();
@@ -412,7 +429,7 @@ fn trace(
         let (d3, _) = oriented(&next, &d2);
         let jumped = (next.position_m - at.position_m).norm() > 3.0 * h;
         let turned = d3.dot(&heading) < cos_turn;
-        let faint = next.depth_m < settings.min_depth_m || next.coherence < settings.min_coherence;
+        let faint = next.depth_m < floor_m || next.coherence < settings.min_coherence;
         let crowded = grid.near(&next.position_m, 0.5 * separation_m)
             || out
                 .iter()

@@ -55,9 +55,9 @@ impl StageId {
             StageId::Anatomy => 2,
             StageId::Muscles => 2,
             StageId::Expressions => 7,
-            StageId::Plasticity => 6,
+            StageId::Plasticity => 7,
             StageId::Sagging => 2,
-            StageId::Render => 5,
+            StageId::Render => 6,
         }
     }
 
