@@ -1,5 +1,6 @@
 //! The same inputs give the same stage hashes, on every run and for every thread count, and the
-//! same run-file bytes once the wall times (the one field that may differ) are equal.
+//! same run-file bytes once the wall times and the timed notes (the fields that may differ) are
+//! equal.
 
 mod common;
 
@@ -19,6 +20,7 @@ fn run_with_threads(scene: &Scene, threads: usize) -> RunLog {
 fn without_wall_times(mut log: RunLog) -> RunLog {
     for stage in &mut log.stages {
         stage.record.wall_s = 0.0;
+        stage.record.timed_notes.clear();
     }
     log
 }
@@ -48,7 +50,8 @@ fn thread_count_does_not_change_any_digest_or_byte() {
 /// The binary, by hand's equivalent: runs of the canonical scene on 1 and 2 threads report
 /// identical stage output hashes through `inspect --json`; the two reproducible ones
 /// (`--reproducible` on 2 threads by RAYON_NUM_THREADS, SKINAGE_REPRODUCIBLE=1 on 1) are the
-/// same file byte for byte, while a plain run records its wall times.
+/// same file byte for byte, while a plain run records its wall times and, in each expression's
+/// timed notes, the lane variant the timed probe chose.
 #[test]
 fn cli_runs_agree_across_repeats_and_thread_counts() {
     let dir = tempfile::tempdir().unwrap();
@@ -114,6 +117,25 @@ fn cli_runs_agree_across_repeats_and_thread_counts() {
     };
     assert!(wall_times("plain") > 0.0, "a plain run records its times");
     assert_eq!(wall_times("reproducible_1"), 0.0);
+    let timed_notes = |name: &str| -> Vec<(String, Vec<String>)> {
+        skinage::record::read_run(&dir.path().join(format!("{name}.mcap")))
+            .unwrap()
+            .stages
+            .iter()
+            .filter(|s| !s.timed_notes.is_empty())
+            .map(|s| (s.name(), s.timed_notes.clone()))
+            .collect()
+    };
+    let plain_notes = timed_notes("plain");
+    assert!(
+        plain_notes
+            .iter()
+            .any(|(name, notes)| name.starts_with("expressions.")
+                && notes.iter().any(|n| n.starts_with("lanes "))),
+        "a plain run records the lane choice: {plain_notes:?}"
+    );
+    assert!(timed_notes("reproducible_1").is_empty());
+    assert!(timed_notes("reproducible_2").is_empty());
     assert_ne!(bytes("plain"), bytes("reproducible_1"));
 }
 

@@ -59,7 +59,7 @@ pub fn print_plan(plan: &[crate::record::PlanEntry]) {
     }
 }
 
-/// The stage's line, then its warnings and notes, one per line.
+/// The stage's line, then its warnings, notes and timed notes, one per line.
 pub fn print_stage_line(record: &StageRecord) {
     let counts: Vec<String> = record
         .counts
@@ -80,5 +80,8 @@ pub fn print_stage_line(record: &StageRecord) {
     }
     for note in &record.notes {
         println!("    note: {note}");
+    }
+    for note in &record.timed_notes {
+        println!("    timed: {note}");
     }
 }

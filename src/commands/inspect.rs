@@ -107,6 +107,7 @@ fn inspect_json(run: &RecordedRun) -> serde_json::Value {
                 "counts": s.counts,
                 "warnings": s.warnings,
                 "notes": s.notes,
+                "timed_notes": s.timed_notes,
                 "wall_s": s.wall_s,
             })
         })

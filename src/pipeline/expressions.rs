@@ -386,7 +386,9 @@ fn run_expression_stage(
             .map(|r| r.note(model.triangle_rest.len(), mesh.triangle_count())),
     );
     notes.extend(choice.map(skin::accuracy::Choice::note));
-    Ok(StageResult::new(output, counts, views).with_notes(notes))
+    Ok(StageResult::new(output, counts, views)
+        .with_notes(notes)
+        .with_timed_notes(vec![model.lane_choice().note()]))
 }
 
 /// What the assembled solver did, for the note.

@@ -75,6 +75,8 @@ pub struct StageResult<T> {
     pub warnings: Vec<String>,
     /// See [`StageRecord::notes`].
     pub notes: Vec<String>,
+    /// See [`StageRecord::timed_notes`].
+    pub timed_notes: Vec<String>,
     pub views: Vec<ViewMessage>,
 }
 
@@ -86,6 +88,7 @@ impl<T> StageResult<T> {
             counts,
             warnings: Vec::new(),
             notes: Vec::new(),
+            timed_notes: Vec::new(),
             views,
         }
     }
@@ -96,6 +99,13 @@ impl<T> StageResult<T> {
 
     pub fn with_notes(self, notes: Vec<String>) -> Self {
         StageResult { notes, ..self }
+    }
+
+    pub fn with_timed_notes(self, timed_notes: Vec<String>) -> Self {
+        StageResult {
+            timed_notes,
+            ..self
+        }
     }
 }
 
@@ -153,6 +163,7 @@ pub fn record_finished_stage<T: CanonicalEncode, E>(
             counts: result.counts,
             warnings: result.warnings,
             notes: result.notes,
+            timed_notes: result.timed_notes,
             wall_s,
         },
         canonical_output,

@@ -173,7 +173,8 @@ pub const REPRODUCIBLE_METADATA: &str = "reproducible";
 /// The channel metadata key of a view topic's offset on the run's timeline.
 const TIMELINE_OFFSET_METADATA: &str = "timeline_offset_ns";
 
-/// A stage's metadata record: its [`StageRecord`], `wall_s` left out of a reproducible run.
+/// A stage's metadata record: its [`StageRecord`], `wall_s` and `timed_notes` left out of a
+/// reproducible run.
 fn stage_metadata(
     record: &StageRecord,
     topic: &str,
@@ -221,6 +222,10 @@ fn stage_metadata(
     ]);
     if !reproducible {
         metadata.insert("wall_s".into(), format!("{:.6}", record.wall_s));
+        metadata.insert(
+            "timed_notes".into(),
+            serde_json::to_string(&record.timed_notes).unwrap_or_default(),
+        );
     }
     metadata
 }
@@ -945,6 +950,11 @@ fn parse_stage_metadata(
         None => Vec::new(),
         Some(text) => serde_json::from_str(text).map_err(|e| bad(format!("`notes`: {e}")))?,
     };
+    // A reproducible run (and a run written before they existed) records no timed notes.
+    let timed_notes: Vec<String> = match fields.get("timed_notes") {
+        None => Vec::new(),
+        Some(text) => serde_json::from_str(text).map_err(|e| bad(format!("`timed_notes`: {e}")))?,
+    };
     // A reproducible run records no wall times.
     let wall_s = match fields.get("wall_s") {
         None => 0.0,
@@ -963,6 +973,7 @@ fn parse_stage_metadata(
         counts,
         warnings,
         notes,
+        timed_notes,
         wall_s,
     })
 }

@@ -171,7 +171,8 @@ pub struct StageInput {
     pub sha256: Sha256Digest,
 }
 
-/// What a run records of one stage. Everything but `wall_s` is a function of the inputs.
+/// What a run records of one stage. Everything but `wall_s` and `timed_notes` is a function of
+/// the inputs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StageRecord {
     pub stage: StageId,
@@ -191,6 +192,10 @@ pub struct StageRecord {
     pub warnings: Vec<String>,
     /// How the stage ran, where a reader needs to know why (the step used and what set it).
     pub notes: Vec<String>,
+    /// How the stage ran where that depends on timings (a choice made by timing candidates, which
+    /// changes only the speed): not reproducible, and left out of a reproducible run as
+    /// `wall_s` is.
+    pub timed_notes: Vec<String>,
     /// Wall-clock seconds the stage took; the one field that is not reproducible.
     pub wall_s: f64,
 }

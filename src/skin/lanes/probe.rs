@@ -61,8 +61,8 @@ impl LaneChoice {
         }
     }
 
-    /// One line saying what the probe found. Not for a stage's notes: they are part of a
-    /// reproducible run's bytes, and the times (and so at times the choice) vary.
+    /// One line saying what the probe found. For a stage's timed notes, not its notes: the notes
+    /// are part of a reproducible run's bytes, and the times (and so at times the choice) vary.
     pub fn note(&self) -> String {
         let times: Vec<String> = self
             .step_s
