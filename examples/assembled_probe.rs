@@ -42,6 +42,11 @@ fn main() {
     let run = |settings: &SimulationSettings| {
         let (started, cpu_started_s) = (Instant::now(), cpu_s());
         let model = setup.model(&scene.materials, settings);
+        println!(
+            "  model built in {:.2} s ({:.2} CPU s)",
+            started.elapsed().as_secs_f64(),
+            cpu_s() - cpu_started_s
+        );
         let output = setup.simulate(&model, expression, settings).unwrap();
         (
             output,

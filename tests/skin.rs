@@ -755,7 +755,7 @@ fn the_exact_hessian_equals_finite_differences_of_the_forces() {
 /// negative curvature that compression brings.
 #[test]
 fn the_projected_hessian_is_positive_semidefinite_and_unchanged_in_tension() {
-    use skinage::skin::hessian::triangle_hessian;
+    use skinage::skin::hessian::{triangle_hessian, triangle_hessian_pair};
     let m = material();
     let p = [
         Vector3::new(0.0, 0.0, 0.0),
@@ -768,6 +768,8 @@ fn the_projected_hessian_is_positive_semidefinite_and_unchanged_in_tension() {
             let x = p.map(|c| Vector3::new(c.x * stretch, c.y * stretch, c.z));
             let exact = triangle_hessian(&rest, &x, false);
             let projected = triangle_hessian(&rest, &x, true);
+            // The solver's one-pass pair is the same two matrices.
+            assert_eq!(triangle_hessian_pair(&rest, &x), (exact, projected));
             let lowest = |h: &skinage::skin::hessian::TriangleHessian| {
                 h.symmetric_eigenvalues()
                     .iter()
@@ -793,7 +795,9 @@ fn the_projected_hessian_is_positive_semidefinite_and_unchanged_in_tension() {
 /// compressed, sheared and tilted triangles; and it leaves a triangle stretched both ways as it is.
 #[test]
 fn the_split_projection_equals_the_whole_projection() {
-    use skinage::skin::hessian::{triangle_hessian, triangle_hessian_by_full_projection};
+    use skinage::skin::hessian::{
+        triangle_hessian, triangle_hessian_by_full_projection, triangle_hessian_pair,
+    };
     let mut draws = Draws(7);
     let m = material();
     let (mut indefinite, mut stretched) = (0, 0);
@@ -813,6 +817,7 @@ fn the_split_projection_equals_the_whole_projection() {
         let exact = triangle_hessian(&rest, &x, false);
         let split = triangle_hessian(&rest, &x, true);
         let whole = triangle_hessian_by_full_projection(&rest, &x);
+        assert_eq!(triangle_hessian_pair(&rest, &x), (exact, split));
         let scale = exact.norm();
         assert!(
             (split - whole).norm() <= 1e-10 * scale,

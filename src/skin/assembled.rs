@@ -19,22 +19,31 @@
 //! **Solve.** Compression makes triangle Hessians indefinite, but near a stable equilibrium the
 //! assembled H is positive definite, and Newton with it converges fast where Newton with every
 //! triangle's Hessian projected to positive semi-definite converges only linearly. So H itself
-//! is CG's operator, and the preconditioner is a kept numeric Cholesky factorisation of the
-//! projected Ĥ (always positive definite), of an earlier iterate of this or an earlier step:
-//! while H changes little, a few triangular solves and products with the assembled H replace a
+//! is CG's operator, and the preconditioner is a kept numeric Cholesky factorisation, of an
+//! earlier iterate of this or an earlier step: of H itself where its factorisation succeeds
+//! (then CG at that iterate converges at once), else of the projected Ĥ (always positive
+//! definite; once H is found indefinite in a solve, the rest of that solve factorises only Ĥ).
+//! While H changes little, a few triangular solves and products with the assembled H replace a
 //! factorisation. When the kept factor no longer preconditions well — CG has not reached
 //! [`PCG_RELATIVE_RESIDUAL`]·|∇Φ| in [`PCG_MAX_ITERATIONS`] iterations, or met non-positive
-//! curvature — Ĥ is factorised afresh at the iterate and CG run again; if it still stops early
-//! its iterate is taken, and if it meets non-positive curvature at once the projected Newton
-//! step Ĥ⁻¹·(−∇Φ) is. CG stops at the first direction of non-positive curvature with the iterate
-//! it has (Steihaug's rule), and every CG iterate from zero is a descent direction, so the line
-//! search's contract holds in every case.
+//! curvature — the matrix is factorised afresh at the iterate and CG run again; if it still
+//! stops early its iterate is taken, and if it meets non-positive curvature at once the step
+//! with the fresh factor, Ĥ⁻¹·(−∇Φ), is. CG stops at the first direction of non-positive
+//! curvature with the iterate it has (Steihaug's rule), and every CG iterate from zero is a
+//! descent direction, so the line search's contract holds in every case.
+//!
+//! **Keep or refresh, predicted.** A failed attempt with the kept factor costs about as much as
+//! a fresh factorisation, so the kept factor is tried only while the iterate is nearer (the
+//! largest coordinate move) to where it was made than a trusted distance: the distance at which
+//! it last failed, grown by [`TRUST_GROWTH`] past the distances at which it served. A failure
+//! that a fresh factor repeats (the projection's, not the distance's) does not shrink it. The
+//! distance depends only on the iterates, so the choice is as deterministic as they are.
 //!
 //! **Determinism.** The per-triangle Hessians and energies fill fixed slots (in parallel) and are
 //! added in slot order; the factorisation runs on one thread. The same inputs give the same bits
 //! on any number of threads.
 
-use super::hessian::{triangle_energy_j, triangle_hessian, TriangleHessian};
+use super::hessian::{triangle_energy_j, triangle_hessian, triangle_hessian_pair, TriangleHessian};
 use super::model::{Scratch, SkinModel, SkinState, StepSummary};
 use faer::prelude::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
@@ -50,6 +59,9 @@ pub const PCG_RELATIVE_RESIDUAL: f64 = 1e-3;
 /// factor, so a factor that needs many more CG iterations costs more than a fresh one:
 /// docs/accuracy-study.md has the measurements).
 pub const PCG_MAX_ITERATIONS: usize = 6;
+/// How much farther than a distance at which the kept factor preconditioned well it is trusted
+/// next (the trusted distance grows back where the motion slows).
+const TRUST_GROWTH: f64 = 2.0;
 /// Halvings of a Newton step before the line search gives up.
 const MAX_HALVINGS: usize = 30;
 /// Armijo's share of the predicted decrease.
@@ -73,6 +85,9 @@ pub struct SolverCounts {
     pub newton_iterations: u64,
     /// Numeric Cholesky factorisations (the symbolic one is done once per model).
     pub factorizations: u64,
+    /// Of those, factorisations of the exact matrix that found it indefinite (the projected one
+    /// was factorised instead).
+    pub indefinite_factorizations: u64,
     /// Triangular solve pairs with a factorisation (one per preconditioned CG iteration, and
     /// one per direct solve).
     pub linear_solves: u64,
@@ -88,6 +103,8 @@ enum Hessian {
     Exact,
     /// Projected to positive semi-definite: the factorised preconditioner.
     Projected,
+    /// Both at once (an iteration that refactorises before it tries CG).
+    Both,
 }
 
 /// How a preconditioned CG solve ended.
@@ -120,8 +137,16 @@ pub struct AssembledSystem {
     /// The exact Newton matrix's values, on the same pattern (CG's operator).
     exact_values: Vec<f64>,
     hessians: Vec<TriangleHessian>,
+    /// The projected triangle Hessians where [`Hessian::Both`] forms them.
+    projected_hessians: Vec<TriangleHessian>,
     energies: Vec<f64>,
     factor: Option<Llt<usize, f64>>,
+    /// The free vertices' positions where the kept factorisation was made, m.
+    factor_positions_m: Vec<Vector3<f64>>,
+    /// How far (the largest coordinate move since the factorisation) the kept factor is trusted
+    /// to precondition, m: where the iterate has moved farther, Ĥ is factorised afresh without
+    /// first trying the kept factor (see [`AssembledSystem::minimize`]).
+    trusted_distance_m: f64,
     rhs: Vec<f64>,
     forces: Vec<Vector3<f64>>,
     trial: Vec<Vector3<f64>>,
@@ -269,8 +294,11 @@ impl AssembledSystem {
             values: vec![0.0; nonzeros],
             exact_values: vec![0.0; nonzeros],
             hessians: vec![TriangleHessian::zeros(); model.triangle_vertices.len()],
+            projected_hessians: Vec::new(),
             energies: vec![0.0; model.triangle_vertices.len()],
             factor: None,
+            factor_positions_m: Vec::new(),
+            trusted_distance_m: f64::INFINITY,
             rhs: vec![0.0; dofs],
             forces: vec![Vector3::zeros(); n],
             trial: vec![Vector3::zeros(); n],
@@ -332,8 +360,8 @@ impl AssembledSystem {
     }
 
     /// The Newton matrix at `positions`: triangle Hessians (`Hessian::Projected` into the
-    /// values that are factorised, `Hessian::Exact` into CG's operator), springs, and
-    /// `mass_scale`·M on the diagonal (1/Δt², or 0 for equilibrium).
+    /// values that are factorised, `Hessian::Exact` into CG's operator, `Hessian::Both` into
+    /// each), springs, and `mass_scale`·M on the diagonal (1/Δt², or 0 for equilibrium).
     fn assemble(
         &mut self,
         model: &SkinModel,
@@ -341,46 +369,74 @@ impl AssembledSystem {
         mass_scale: f64,
         kind: Hessian,
     ) {
-        let projected = kind == Hessian::Projected;
-        let hessian = |(slot, h): (usize, &mut TriangleHessian)| {
-            let t = model.triangle_vertices[slot];
-            *h = triangle_hessian(
-                &model.triangle_rest[slot],
-                &t.map(|v| positions[v as usize]),
-                projected,
-            );
-        };
-        if self.hessians.len() >= PARALLEL_FROM {
-            self.hessians
-                .par_iter_mut()
-                .with_min_len(CHUNK)
-                .enumerate()
-                .for_each(hessian);
+        let corners = |slot: usize| model.triangle_vertices[slot].map(|v| positions[v as usize]);
+        let parallel = self.hessians.len() >= PARALLEL_FROM;
+        if kind == Hessian::Both {
+            self.projected_hessians
+                .resize(self.hessians.len(), TriangleHessian::zeros());
+            let pair = |(slot, (exact, projected)): (
+                usize,
+                (&mut TriangleHessian, &mut TriangleHessian),
+            )| {
+                (*exact, *projected) =
+                    triangle_hessian_pair(&model.triangle_rest[slot], &corners(slot));
+            };
+            if parallel {
+                self.hessians
+                    .par_iter_mut()
+                    .zip(&mut self.projected_hessians)
+                    .with_min_len(CHUNK)
+                    .enumerate()
+                    .for_each(pair);
+            } else {
+                self.hessians
+                    .iter_mut()
+                    .zip(&mut self.projected_hessians)
+                    .enumerate()
+                    .for_each(pair);
+            }
         } else {
-            self.hessians.iter_mut().enumerate().for_each(hessian);
-        }
-        let values = if projected {
-            &mut self.values
-        } else {
-            &mut self.exact_values
-        };
-        values.iter_mut().for_each(|v| *v = 0.0);
-        for (k, &v) in self.free_vertices.iter().enumerate() {
-            let mass = model.lumped_mass_kg[v as usize] * mass_scale;
-            for (e, &at) in self.diagonal_entries[k].iter().enumerate() {
-                if at != NONE {
-                    let diagonal = if e % 4 == 0 { mass } else { 0.0 };
-                    values[at as usize] += self.spring_stiffness[k][e] + diagonal;
-                }
+            let projected = kind == Hessian::Projected;
+            let hessian = |(slot, h): (usize, &mut TriangleHessian)| {
+                *h = triangle_hessian(&model.triangle_rest[slot], &corners(slot), projected);
+            };
+            if parallel {
+                self.hessians
+                    .par_iter_mut()
+                    .with_min_len(CHUNK)
+                    .enumerate()
+                    .for_each(hessian);
+            } else {
+                self.hessians.iter_mut().enumerate().for_each(hessian);
             }
         }
-        for (h, entries) in self.hessians.iter().zip(&self.triangle_entries) {
-            // Each entry above the global diagonal comes from one element entry (its mirror maps
-            // below the diagonal, to NONE).
-            for (e, &at) in entries.iter().enumerate() {
-                if at != NONE {
-                    values[at as usize] += h[(e / 9, e % 9)];
+        let gather = |values: &mut [f64], hessians: &[TriangleHessian]| {
+            values.iter_mut().for_each(|v| *v = 0.0);
+            for (k, &v) in self.free_vertices.iter().enumerate() {
+                let mass = model.lumped_mass_kg[v as usize] * mass_scale;
+                for (e, &at) in self.diagonal_entries[k].iter().enumerate() {
+                    if at != NONE {
+                        let diagonal = if e % 4 == 0 { mass } else { 0.0 };
+                        values[at as usize] += self.spring_stiffness[k][e] + diagonal;
+                    }
                 }
+            }
+            for (h, entries) in hessians.iter().zip(&self.triangle_entries) {
+                // Each entry above the global diagonal comes from one element entry (its mirror
+                // maps below the diagonal, to NONE).
+                for (e, &at) in entries.iter().enumerate() {
+                    if at != NONE {
+                        values[at as usize] += h[(e / 9, e % 9)];
+                    }
+                }
+            }
+        };
+        match kind {
+            Hessian::Exact => gather(&mut self.exact_values, &self.hessians),
+            Hessian::Projected => gather(&mut self.values, &self.hessians),
+            Hessian::Both => {
+                gather(&mut self.exact_values, &self.hessians);
+                gather(&mut self.values, &self.projected_hessians);
             }
         }
     }
@@ -423,6 +479,25 @@ impl AssembledSystem {
         Err(AssembledError::NotPositiveDefinite { shift })
     }
 
+    /// Factorises the exact Newton matrix; false where it is not positive definite (counted).
+    fn factorize_exact(&mut self) -> bool {
+        let dofs = self.rhs.len();
+        let symbolic =
+            SymbolicSparseColMatRef::new_checked(dofs, dofs, &self.col_ptr, None, &self.row_idx);
+        let matrix = SparseColMatRef::new(symbolic, &self.exact_values);
+        self.counts.factorizations += 1;
+        match Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, faer::Side::Upper) {
+            Ok(factor) => {
+                self.factor = Some(factor);
+                true
+            }
+            Err(_) => {
+                self.counts.indefinite_factorizations += 1;
+                false
+            }
+        }
+    }
+
     /// Minimises Φ from `positions` (updated in place); returns the summary at the result.
     /// `inertia` is (x̂, Δt) for backward Euler, `None` for equilibrium.
     pub fn minimize(
@@ -443,6 +518,8 @@ impl AssembledSystem {
         }
         let mut converged = false;
         let mut result = Ok(());
+        // Whether a refresh tries the exact matrix first (until it is found indefinite).
+        let mut exact_allowed = true;
         // Φ at the current iterate, once known (the accepted trial's value).
         let mut potential: Option<f64> = None;
         self.potential_trace_j.clear();
@@ -464,15 +541,45 @@ impl AssembledSystem {
             let gradient_rhs = self.rhs.clone();
             // The exact H at this iterate is CG's operator; the projected one is factorised
             // afresh here when the kept factor no longer preconditions it well.
-            self.assemble(model, positions, mass_scale, Hessian::Exact);
-            let mut outcome = self.preconditioned_solve(&gradient_rhs);
+            let moved_m = self.distance_from_factor_m(positions);
+            let kept_tried = moved_m < self.trusted_distance_m;
+            // Predicted to refactorise the projected matrix: both Hessians in one pass.
+            let hessians = if kept_tried || exact_allowed {
+                Hessian::Exact
+            } else {
+                Hessian::Both
+            };
+            self.assemble(model, positions, mass_scale, hessians);
+            let mut outcome = if kept_tried {
+                self.preconditioned_solve(&gradient_rhs)
+            } else {
+                Cg::Failed
+            };
+            if kept_tried && matches!(outcome, Cg::Converged(_)) {
+                self.trusted_distance_m = self.trusted_distance_m.max(TRUST_GROWTH * moved_m);
+            }
             if !matches!(outcome, Cg::Converged(_)) {
-                self.assemble(model, positions, mass_scale, Hessian::Projected);
-                if let Err(e) = self.factorize() {
-                    result = Err(e);
-                    break;
+                let trusted_before = self.trusted_distance_m;
+                if kept_tried {
+                    self.trusted_distance_m = moved_m;
                 }
+                if !(exact_allowed && self.factorize_exact()) {
+                    exact_allowed = false;
+                    if hessians == Hessian::Exact {
+                        self.assemble(model, positions, mass_scale, Hessian::Projected);
+                    }
+                    if let Err(e) = self.factorize() {
+                        result = Err(e);
+                        break;
+                    }
+                }
+                self.keep_factor_positions(positions);
                 outcome = self.preconditioned_solve(&gradient_rhs);
+                if kept_tried && !matches!(outcome, Cg::Converged(_)) {
+                    // A fresh factor fails as well: the projection, not the distance, is at
+                    // fault, and the failure says nothing about how far the factor carries.
+                    self.trusted_distance_m = trusted_before;
+                }
             }
             let step = match outcome {
                 Cg::Converged(step) | Cg::Stopped(step) => step,
@@ -635,6 +742,28 @@ impl AssembledSystem {
     /// Forgets the kept factorisation (the next solve factorises afresh).
     pub fn forget_factorization(&mut self) {
         self.factor = None;
+        self.factor_positions_m.clear();
+        self.trusted_distance_m = f64::INFINITY;
+    }
+
+    /// The largest move of a free vertex coordinate from where the kept factorisation was made,
+    /// m (infinite without one).
+    fn distance_from_factor_m(&self, positions: &[Vector3<f64>]) -> f64 {
+        if self.factor.is_none() || self.factor_positions_m.is_empty() {
+            return f64::INFINITY;
+        }
+        self.free_vertices
+            .iter()
+            .zip(&self.factor_positions_m)
+            .map(|(&v, kept)| (positions[v as usize] - kept).amax())
+            .fold(0.0, f64::max)
+    }
+
+    /// Remembers where the kept factorisation was made.
+    fn keep_factor_positions(&mut self, positions: &[Vector3<f64>]) {
+        self.factor_positions_m.clear();
+        self.factor_positions_m
+            .extend(self.free_vertices.iter().map(|&v| positions[v as usize]));
     }
 
     /// Each free vertex's spring stiffness, N/m, row-major. The spring is linear,

@@ -124,6 +124,46 @@ pub fn triangle_hessian(
     }
 }
 
+/// The exact and the projected Hessian of [`triangle_hessian`] at once (the same bits as its two
+/// calls), the shared terms formed once: what a Newton iteration that refactorises needs.
+pub fn triangle_hessian_pair(
+    rest: &TriangleRest,
+    x: &[Vector3<f64>; 3],
+) -> (TriangleHessian, TriangleHessian) {
+    let corners = corners_of(x);
+    if !alive::<f64>(&corners) {
+        return (TriangleHessian::zeros(), TriangleHessian::zeros());
+    }
+    if let Some(rosette) = rest.rosette_rest() {
+        rosette_hessian_pair(&rosette, x)
+    } else if let Some(principal) = rest.principal_rest() {
+        let (exact, projected) = principal_hessian_pair(&principal, x);
+        match stabiliser_of(&principal) {
+            Some(membrane) => {
+                let (membrane_exact, membrane_projected) = rosette_hessian_pair(&membrane, x);
+                (exact + membrane_exact, projected + membrane_projected)
+            }
+            None => (exact, projected),
+        }
+    } else {
+        (TriangleHessian::zeros(), TriangleHessian::zeros())
+    }
+}
+
+/// [`rosette_hessian`] exact and projected.
+fn rosette_hessian_pair(
+    rosette: &RosetteRest<f64>,
+    x: &[Vector3<f64>; 3],
+) -> (TriangleHessian, TriangleHessian) {
+    let (edges, stretched) = rosette_edge_hessian(rosette, x);
+    let exact = expand_edges(&edges);
+    if stretched {
+        (exact, exact)
+    } else {
+        (exact, expand_edges(&project_rosette_psd(edges, x)))
+    }
+}
+
 /// The projected Hessian by the whole 6×6 edge matrix's eigen-decomposition, for every rosette
 /// triangle (principal ones as [`triangle_hessian`]): the reference the split projection that
 /// [`triangle_hessian`] uses is tested against.
@@ -361,23 +401,71 @@ fn principal_hessian(
     x: &[Vector3<f64>; 3],
     projected: bool,
 ) -> TriangleHessian {
+    let Some((along, along_stiffness, across_stiffness)) = principal_stiffness(rest, x) else {
+        return TriangleHessian::zeros();
+    };
+    if projected {
+        principal_expand(
+            rest,
+            &along,
+            along_stiffness.max(0.0),
+            across_stiffness.max(0.0),
+        )
+    } else {
+        principal_expand(rest, &along, along_stiffness, across_stiffness)
+    }
+}
+
+/// [`principal_hessian`] exact and projected.
+fn principal_hessian_pair(
+    rest: &PrincipalRest<f64>,
+    x: &[Vector3<f64>; 3],
+) -> (TriangleHessian, TriangleHessian) {
+    let Some((along, along_stiffness, across_stiffness)) = principal_stiffness(rest, x) else {
+        return (TriangleHessian::zeros(), TriangleHessian::zeros());
+    };
+    let exact = principal_expand(rest, &along, along_stiffness, across_stiffness);
+    if along_stiffness >= 0.0 && across_stiffness >= 0.0 {
+        (exact, exact)
+    } else {
+        let projected = principal_expand(
+            rest,
+            &along,
+            along_stiffness.max(0.0),
+            across_stiffness.max(0.0),
+        );
+        (exact, projected)
+    }
+}
+
+/// The segment's direction uuᵀ and its stiffness along and across it (`None` for a collapsed
+/// segment).
+fn principal_stiffness(
+    rest: &PrincipalRest<f64>,
+    x: &[Vector3<f64>; 3],
+) -> Option<(Matrix3<f64>, f64, f64)> {
     let segment = segment_of(rest, x);
     let length = segment.norm();
     if length <= 0.0 {
-        return TriangleHessian::zeros();
+        return None;
     }
     let rest_length = rest.rest_segment_m;
     let (first, second) = principal_derivatives(&rest.law, length / rest_length);
     let u = segment / length;
-    let along = u * u.transpose();
-    let (mut along_stiffness, mut across_stiffness) = (
+    Some((
+        u * u.transpose(),
         rest.thickness_area_m3 * second / (rest_length * rest_length),
         rest.thickness_area_m3 * first / (rest_length * length),
-    );
-    if projected {
-        along_stiffness = along_stiffness.max(0.0);
-        across_stiffness = across_stiffness.max(0.0);
-    }
+    ))
+}
+
+/// The 9×9 Hessian of the segment's stiffness along (`along`: uuᵀ) and across it.
+fn principal_expand(
+    rest: &PrincipalRest<f64>,
+    along: &Matrix3<f64>,
+    along_stiffness: f64,
+    across_stiffness: f64,
+) -> TriangleHessian {
     let in_segment = along * along_stiffness + (Matrix3::identity() - along) * across_stiffness;
     let g = segment_weights(rest);
     let mut out = TriangleHessian::zeros();
