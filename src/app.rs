@@ -83,11 +83,13 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             allowed,
             out,
             expression,
+            axes,
             threads,
         } => commands::study::execute(
             &load_scene_as_written(&scene, allowed)?,
             &out,
             expression.as_deref(),
+            &axes,
             threads,
         ),
         Command::Calibrate {

@@ -239,6 +239,10 @@ pub enum Command {
         /// The expression to study (default: the first of the scene's run list).
         #[arg(long)]
         expression: Option<String>,
+        /// Only these axes' rows, comma-separated (`assembled-step,quasi-static`; the
+        /// reference, the default and the refinement series always run). Default: every axis.
+        #[arg(long, value_delimiter = ',')]
+        axes: Vec<String>,
         /// Worker threads (default: all cores); timings are for this many.
         #[arg(long)]
         threads: Option<usize>,

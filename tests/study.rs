@@ -452,3 +452,41 @@ fn midpoint_refinement_converges_at_an_observed_order_and_loop_refinement_does_n
         "Loop subdivision: p = {loop_order:.3}"
     );
 }
+
+/// `--axes` names the axes as the table does (spaces as dashes); a study restricted to some
+/// keeps the reference, the default and the refinement series; an unknown name is an error
+/// that lists the known ones, before anything is simulated.
+#[test]
+fn axes_are_named_as_in_the_table_and_an_unknown_one_is_an_error() {
+    for axis in Axis::ALL {
+        assert_eq!(Axis::parse(&axis.as_str().replace(' ', "-")), Some(axis));
+    }
+    assert_eq!(Axis::parse("assembled"), None);
+    let only = [Axis::Assembled, Axis::QuasiStatic];
+    let kept: Vec<Axis> = Axis::ALL.into_iter().filter(|a| a.kept_by(&only)).collect();
+    assert_eq!(
+        kept,
+        [
+            Axis::Reference,
+            Axis::Default,
+            Axis::Assembled,
+            Axis::QuasiStatic,
+            Axis::Refinement
+        ]
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let result = skinage(&[
+        "study",
+        pipelines().join("study.toml").to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--axes",
+        "assembled-step,nonsense",
+    ]);
+    assert!(!result.status.success());
+    let message = stderr(&result);
+    assert!(
+        message.contains("unknown axis `nonsense`") && message.contains("quasi-static"),
+        "{message}"
+    );
+}

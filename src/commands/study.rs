@@ -6,18 +6,38 @@ use super::common::thread_pool;
 use super::progress::ProgressDisplay;
 use super::Outcome;
 use crate::scene::Scene;
-use crate::study::{run_study, write_study, StudyEvent};
+use crate::study::{run_study_of, write_study, Axis, StudyEvent};
 use anyhow::Result;
 use std::io::IsTerminal;
 use std::path::Path;
 
-/// Runs the study of `expression` (default: the scene's first) and writes its files into `out`.
+/// Runs the study of `expression` (default: the scene's first) on the rows of `axes` (empty:
+/// every axis) and writes its files into `out`.
 pub fn execute(
     scene: &Scene,
     out: &Path,
     expression: Option<&str>,
+    axes: &[String],
     threads: Option<usize>,
 ) -> Result<Outcome> {
+    let axes = if axes.is_empty() {
+        Axis::ALL.to_vec()
+    } else {
+        axes.iter()
+            .map(|name| {
+                Axis::parse(name).ok_or_else(|| {
+                    let known: Vec<String> = Axis::ALL
+                        .iter()
+                        .map(|a| a.as_str().replace(' ', "-"))
+                        .collect();
+                    anyhow::anyhow!(
+                        "--axes: unknown axis `{name}` (known: {})",
+                        known.join(", ")
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>>>()?
+    };
     let pool = thread_pool(threads)?;
     let display = ProgressDisplay::start(std::io::stderr().is_terminal());
     crate::progress::stage(&format!(
@@ -25,7 +45,7 @@ pub fn execute(
         expression.unwrap_or("the first expression")
     ));
     let study = pool.install(|| {
-        run_study(scene, expression, |event| match event {
+        run_study_of(scene, expression, &axes, |event| match event {
             StudyEvent::Planned {
                 settings,
                 reference,

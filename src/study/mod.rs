@@ -93,6 +93,33 @@ impl Axis {
         }
     }
 
+    /// The axis named `name`: [`Axis::as_str`] with `-` for spaces (`assembled-step`).
+    pub fn parse(name: &str) -> Option<Axis> {
+        Axis::ALL
+            .into_iter()
+            .find(|axis| axis.as_str().replace(' ', "-") == name)
+    }
+
+    pub const ALL: [Axis; 10] = [
+        Axis::Reference,
+        Axis::Default,
+        Axis::MassScaling,
+        Axis::ImplicitStep,
+        Axis::Assembled,
+        Axis::QuasiStatic,
+        Axis::Refinement,
+        Axis::StrainModel,
+        Axis::Stabilisation,
+        Axis::MassModel,
+    ];
+
+    /// Whether a study restricted to `axes` still runs this axis: the reference, the default
+    /// and the refinement series always (every row is measured against the first, the report
+    /// marks the second, and the series is its own measurement).
+    pub fn kept_by(self, axes: &[Axis]) -> bool {
+        matches!(self, Axis::Reference | Axis::Default | Axis::Refinement) || axes.contains(&self)
+    }
+
     /// What a row's distance from the reference measures on this axis.
     pub fn measures(self) -> Measures {
         match self {
@@ -233,7 +260,7 @@ const FLOORS_S: [f64; 6] = [25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1000e-6];
 const MATRIX_FREE_STEP_S: f64 = 2e-3;
 const MATRIX_FREE_TOLERANCE: f64 = 1e-2;
 /// Assembled implicit steps studied, s, and the Newton tolerance of the assembled rows, m.
-const ASSEMBLED_STEPS_S: [f64; 4] = [2e-3, 5e-3, 10e-3, 20e-3];
+const ASSEMBLED_STEPS_S: [f64; 6] = [2e-3, 5e-3, 10e-3, 20e-3, 50e-3, 100e-3];
 pub const NEWTON_TOLERANCE_M: f64 = 1e-9;
 /// The mesh-convergence series' mass-scaling floor, s: the explicit step, lumped masses, as the
 /// reference, at the grid's finest floor (its error against the reference on the scene's face
@@ -986,6 +1013,16 @@ fn prepare_faces(scene: &Scene, grid: &[StudySetting]) -> Result<PreparedFaces, 
 pub fn run_study(
     scene: &Scene,
     expression: Option<&str>,
+    progress: impl FnMut(StudyEvent<'_>),
+) -> Result<Study, StudyError> {
+    run_study_of(scene, expression, &Axis::ALL, progress)
+}
+
+/// [`run_study`] on the rows of `axes` only (and those [`Axis::kept_by`] keeps).
+pub fn run_study_of(
+    scene: &Scene,
+    expression: Option<&str>,
+    axes: &[Axis],
     mut progress: impl FnMut(StudyEvent<'_>),
 ) -> Result<Study, StudyError> {
     let chosen = chosen_expression(scene, expression)?;
@@ -997,7 +1034,8 @@ pub fn run_study(
         })?;
     let finest_level = scene.face.subdivision_levels;
     let depth = depth_factor(scene, &chosen.name);
-    let grid = study_grid(&plan.settings, finest_level);
+    let mut grid = study_grid(&plan.settings, finest_level);
+    grid.retain(|setting| setting.axis.kept_by(axes));
     let faces = prepare_faces(scene, &grid)?;
     let face_of = |setting: &StudySetting| {
         &faces
