@@ -61,7 +61,7 @@ pub const PCG_RELATIVE_RESIDUAL: f64 = 1e-3;
 pub const PCG_MAX_ITERATIONS: usize = 6;
 /// How much farther than a distance at which the kept factor preconditioned well it is trusted
 /// next (the trusted distance grows back where the motion slows).
-const TRUST_GROWTH: f64 = 2.0;
+pub const TRUST_GROWTH: f64 = 2.0;
 /// Halvings of a Newton step before the line search gives up.
 const MAX_HALVINGS: usize = 30;
 /// Armijo's share of the predicted decrease.
@@ -144,8 +144,8 @@ pub struct AssembledSystem {
     /// The free vertices' positions where the kept factorisation was made, m.
     factor_positions_m: Vec<Vector3<f64>>,
     /// How far (the largest coordinate move since the factorisation) the kept factor is trusted
-    /// to precondition, m: where the iterate has moved farther, Ĥ is factorised afresh without
-    /// first trying the kept factor (see [`AssembledSystem::minimize`]).
+    /// to precondition, m: where the iterate has moved farther, the matrix is factorised afresh
+    /// without first trying the kept factor (see [`AssembledSystem::minimize`]).
     trusted_distance_m: f64,
     rhs: Vec<f64>,
     forces: Vec<Vector3<f64>>,
