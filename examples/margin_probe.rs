@@ -6,10 +6,15 @@
 //! the peak displacement needs), and the regions chosen from tolerances by a pilot
 //! (`skin::region`) against the whole face likewise (their time includes the pilot's).
 //!
-//! `cargo run --release --example margin_probe -- SCENE [MARGIN_MM ...]`
+//! For each tolerance, where its peak-bulge error comes from: the worst triangle's place (held,
+//! on the region's edge, or how many rings inside), its pilot and whole-face bulges, the largest
+//! error by ring from the held skin, and the whole face's bulging triangles the pilot missed.
+//!
+//! `cargo run --release --example margin_probe -- SCENE [MARGIN_MM ...]`; `MARGIN_PROBE_ONLY`
+//! (comma-separated names) limits the expressions.
 
 use nalgebra::Vector3;
-use skinage::skin::region::ActiveRegion;
+use skinage::skin::region::{ActiveRegion, Pilot};
 use skinage::skin::{self, ExpressionOutput, FaceTissue, ModelOptions, SkinModel};
 use std::time::Instant;
 
@@ -48,7 +53,14 @@ fn main() {
         mesh.triangle_count(),
         margins_mm
     );
-    for expression in &plan.expressions {
+    let only: Option<Vec<String>> = std::env::var("MARGIN_PROBE_ONLY")
+        .ok()
+        .map(|names| names.split(',').map(str::to_owned).collect());
+    for expression in plan
+        .expressions
+        .iter()
+        .filter(|e| only.as_ref().is_none_or(|names| names.contains(&e.name)))
+    {
         let peaks = expression.peak_contractions(&muscles.muscles);
         let driven = skin::active_vertices(&mesh.vertex_positions_m, &muscles.ties, &peaks, 0.0);
         let distance_m = distance_to_driven_m(mesh, &driven);
@@ -134,16 +146,16 @@ fn main() {
                 seconds,
             );
         }
+        let start = Instant::now();
+        let pilot = Pilot::new(face, &scene.materials, settings.strain_model, &peaks).unwrap();
+        let pilot_s = start.elapsed().as_secs_f64();
         for tolerance in [0.03, 0.01, 0.003] {
-            let start = Instant::now();
-            let region = ActiveRegion::from_pilot(
-                face,
-                &scene.materials,
-                settings.strain_model,
-                &peaks,
+            let region = ActiveRegion::from_pilot_fields(
+                &mesh.triangle_vertices,
+                &pilot,
+                &driven,
                 tolerance,
             );
-            let pilot_s = start.elapsed().as_secs_f64();
             let (run, triangles, seconds) = restricted(&region.active_vertices);
             compare.row(
                 &format!("tolerance {tolerance}"),
@@ -153,16 +165,12 @@ fn main() {
                 seconds + pilot_s,
             );
             println!(
-                "      pilot {:.1} s, peak {:.0} µm, estimated error {:.2} %, reach {:.1} mm{}",
+                "      pilot {:.1} s, peak {:.0} µm, estimated error {:.2} %",
                 pilot_s,
                 region.pilot_peak_m * 1e6,
                 region.estimated_error * 100.0,
-                region.reach_m * 1e3,
-                region
-                    .pilot_failure
-                    .as_deref()
-                    .map_or(String::new(), |f| format!(", FAILED: {f}"))
             );
+            compare.bulge_sources(&run, &pilot, &region.active_vertices, tolerance);
         }
     }
 }
@@ -224,6 +232,98 @@ impl Compare<'_> {
             inside * 1e6,
             pct(inside, self.peak_bulge_m),
         );
+    }
+}
+
+impl Compare<'_> {
+    /// Where `run`'s peak-bulge error against the whole face comes from.
+    fn bulge_sources(
+        &self,
+        run: &ExpressionOutput,
+        pilot: &Pilot,
+        active: &[bool],
+        tolerance: f64,
+    ) {
+        let rings = rings_from_held(self.mesh, active);
+        let bulge = run.peak_bulge_m();
+        let pilot_peak = pilot.bulge_m.iter().copied().fold(0.0, f64::max);
+        let pct = |x: f64, of: f64| if of > 0.0 { 100.0 * x / of } else { 0.0 };
+        let mut by_ring = [0.0f64; 6];
+        let mut worst = (0.0, 0usize);
+        for (t, corners) in self.mesh.triangle_vertices.iter().enumerate() {
+            let error = (bulge[t] - self.peak_bulge[t]).abs();
+            let ring = corners.iter().map(|v| rings[v.index()]).min().unwrap();
+            by_ring[ring.min(5)] = by_ring[ring.min(5)].max(error);
+            if error > worst.0 {
+                worst = (error, t);
+            }
+        }
+        let t = worst.1;
+        let ring = self.mesh.triangle_vertices[t]
+            .iter()
+            .map(|v| rings[v.index()])
+            .min()
+            .unwrap();
+        println!(
+            "      worst bulge error {:.1} µm at triangle {t} (ring {ring}; 0 = a held corner): whole face {:.1} µm ({:.1} %), restricted {:.1} µm, pilot {:.1} µm ({:.2} % of the pilot's peak {:.0} µm)",
+            worst.0 * 1e6,
+            self.peak_bulge[t] * 1e6,
+            pct(self.peak_bulge[t], self.peak_bulge_m),
+            bulge[t] * 1e6,
+            pilot.bulge_m[t] * 1e6,
+            pct(pilot.bulge_m[t], pilot_peak),
+            pilot_peak * 1e6,
+        );
+        println!(
+            "      largest bulge error by ring from the held skin (0 = a held corner, 5 = 5 or more), % of the peak: {}",
+            by_ring
+                .iter()
+                .map(|e| format!("{:.1}", pct(*e, self.peak_bulge_m)))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+        // The whole face's bulges above the tolerance's share that the pilot put below it.
+        let missed: Vec<usize> = (0..self.peak_bulge.len())
+            .filter(|&t| {
+                self.peak_bulge[t] > tolerance * self.peak_bulge_m
+                    && pilot.bulge_m[t] <= tolerance * pilot_peak
+            })
+            .collect();
+        let missed_peak = missed
+            .iter()
+            .map(|&t| self.peak_bulge[t])
+            .fold(0.0, f64::max);
+        println!(
+            "      whole-face bulges over {} % the pilot put under it: {} triangles, the largest {:.1} µm ({:.1} %)",
+            tolerance * 100.0,
+            missed.len(),
+            missed_peak * 1e6,
+            pct(missed_peak, self.peak_bulge_m)
+        );
+    }
+}
+
+/// Per vertex, how many edges it is from a held vertex (0 for a held one; `usize::MAX` where
+/// nothing is held).
+fn rings_from_held(mesh: &skinage::mesh::FaceMesh, active: &[bool]) -> Vec<usize> {
+    let mut rings: Vec<usize> = active
+        .iter()
+        .map(|&a| if a { usize::MAX } else { 0 })
+        .collect();
+    loop {
+        let mut changed = false;
+        for corners in &mesh.triangle_vertices {
+            let nearest = corners.iter().map(|v| rings[v.index()]).min().unwrap();
+            for v in corners {
+                if nearest != usize::MAX && rings[v.index()] > nearest + 1 {
+                    rings[v.index()] = nearest + 1;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return rings;
+        }
     }
 }
 

@@ -7,17 +7,22 @@
 # against the face's, and the life's bands and cycles in both. Also checks that the brow raise
 # of the selective scene has the output hash of the default scene's.
 # Usage: scripts/bench-selective.sh [THREADS]
+#   SKINAGE=path/to/skinage runs that build instead (an older one, for before/after in turn);
+#   by default it builds this tree's release binary.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads=${1:-2}
-cargo build --release --quiet
+if [ -z "${SKINAGE:-}" ]; then
+  cargo build --release --quiet
+  SKINAGE=./target/release/skinage
+fi
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 for scene in brow-raise default forehead-at-50; do
   start=$(date +%s.%N)
-  ./target/release/skinage run "pipelines/$scene.toml" --out "$out/$scene.mcap" --threads "$threads" >/dev/null
+  "$SKINAGE" run "pipelines/$scene.toml" --out "$out/$scene.mcap" --threads "$threads" >/dev/null
   end=$(date +%s.%N)
-  ./target/release/skinage inspect "$out/$scene.mcap" --json > "$out/$scene.json"
+  "$SKINAGE" inspect "$out/$scene.mcap" --json > "$out/$scene.json"
   echo "$start $end" > "$out/$scene.time"
 done
 python3 - "$out" "$threads" <<'PY'
