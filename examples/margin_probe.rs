@@ -151,6 +151,7 @@ fn main() {
         let pilot_s = start.elapsed().as_secs_f64();
         for tolerance in [0.03, 0.01, 0.003] {
             let region = ActiveRegion::from_pilot_fields(
+                &mesh.vertex_positions_m,
                 &mesh.triangle_vertices,
                 &pilot,
                 &driven,

@@ -26,6 +26,7 @@
 //! follows where the muscles are tied, not how far the skin carries their pull.
 
 use super::assembled::{quasi_static_step, AssembledSystem, NewtonSettings};
+use super::kernel::BULGE_ONSET_COMPRESSION;
 use super::{
     bulge_height_m, FaceTissue, MassModel, MaterialTable, ModelOptions, SkinModel, StrainModel,
 };
@@ -81,6 +82,7 @@ impl ActiveRegion {
             }
         };
         let mut region = ActiveRegion::from_pilot_fields(
+            positions,
             &face.mesh.triangle_vertices,
             &pilot,
             &driven,
@@ -90,10 +92,13 @@ impl ActiveRegion {
         region
     }
 
-    /// The region of `tolerance` for a `pilot` on the mesh of `triangle_vertices` and the
-    /// `driven` vertices (`reach_m` left 0): the skin the pilot moves or bulges by more than the
-    /// tolerance's share of its peaks, and one ring of triangles around it.
+    /// The region of `tolerance` for a `pilot` on the mesh of `positions_m` and
+    /// `triangle_vertices` and the `driven` vertices (`reach_m` left 0): the skin the pilot
+    /// moves or bulges by more than the tolerance's share of its peaks, one ring of triangles
+    /// around it, and the held skin near enough to compressed skin to push its bulge past the
+    /// tolerance ([`held_strain_allowance`]).
     pub fn from_pilot_fields(
+        positions_m: &[nalgebra::Point3<f64>],
         triangle_vertices: &[[VertexId; 3]],
         pilot: &Pilot,
         driven: &[bool],
@@ -122,6 +127,13 @@ impl ActiveRegion {
                     .for_each(|v| active_vertices[v.index()] = true);
             }
         }
+        guard_compressed_skin(
+            positions_m,
+            triangle_vertices,
+            pilot,
+            tolerance * peak_bulge_m,
+            &mut active_vertices,
+        );
         let share = |value: f64, peak: f64| if peak > 0.0 { value / peak } else { 0.0 };
         let held_peak_m = pilot
             .displacement_m
@@ -181,12 +193,78 @@ pub fn encode_tolerance_into(tolerance: Option<f64>, w: &mut CanonicalWriter) {
     }
 }
 
+/// How far the stretch across a triangle may move before its bulge (§3.3.1, of band size
+/// `band_m`, at `stretch_across` in the pilot) changes by more than `bulge_error_m`: the bulge is
+/// 0 above the onset and rises as a square root below it, so a triangle near the onset allows
+/// almost nothing (a bulge error of 1 % of a 600 µm peak on a 2 mm band is a strain of 2e-5).
+pub fn held_strain_allowance(band_m: f64, stretch_across: f64, bulge_error_m: f64) -> f64 {
+    let onset = 1.0 - BULGE_ONSET_COMPRESSION;
+    let half = 0.5 * band_m;
+    // The stretch at which the bulge is `height_m`: λ = √(onset² − (2h/b)²).
+    let stretch_at = |height_m: f64| {
+        let h = (height_m / half).min(onset);
+        (onset * onset - h * h).max(0.0).sqrt()
+    };
+    let bulge_m = bulge_height_m(band_m, stretch_across);
+    let compressed = (stretch_across - stretch_at(bulge_m + bulge_error_m)).max(0.0);
+    // Tension lowers a bulge, at most to 0: within the error where the bulge is.
+    let stretched = if bulge_m > bulge_error_m {
+        (stretch_at(bulge_m - bulge_error_m) - stretch_across).max(0.0)
+    } else {
+        f64::INFINITY
+    };
+    compressed.min(stretched)
+}
+
+/// Makes active every held vertex whose pilot displacement, spread over its distance to a
+/// triangle, is a strain above that triangle's [`held_strain_allowance`] for `bulge_error_m`.
+/// Holding a vertex at rest moves the simulated skin's strain near it by about its displacement
+/// over the distance; where that strain is near the bulge's onset, the square-root law turns it
+/// into a bulge the whole face does not have (the canonical face's smile at 1 %: 25 µm, 3.9 %
+/// of its peak, two rings inside the region, where neither the whole face nor the pilot bulges).
+fn guard_compressed_skin(
+    positions_m: &[nalgebra::Point3<f64>],
+    triangle_vertices: &[[VertexId; 3]],
+    pilot: &Pilot,
+    bulge_error_m: f64,
+    active_vertices: &mut [bool],
+) {
+    use rayon::prelude::*;
+    let strained: Vec<(nalgebra::Point3<f64>, f64)> = triangle_vertices
+        .iter()
+        .zip(pilot.stretch_across.iter().zip(&pilot.band_m))
+        .filter(|(_, (_, &band_m))| band_m > 0.0)
+        .map(|(corners, (&stretch, &band_m))| {
+            let [a, b, c] = corners.map(|v| positions_m[v.index()].coords);
+            (
+                nalgebra::Point3::from((a + b + c) / 3.0),
+                held_strain_allowance(band_m, stretch, bulge_error_m),
+            )
+        })
+        .collect();
+    let guarded: Vec<bool> = positions_m
+        .par_iter()
+        .zip(&pilot.displacement_m)
+        .zip(&*active_vertices)
+        .map(|((p, &moved_m), &active)| {
+            active
+                || strained
+                    .iter()
+                    .any(|(centre, allowance)| moved_m > allowance * (p - centre).norm())
+        })
+        .collect();
+    active_vertices.copy_from_slice(&guarded);
+}
+
 /// The whole face held at the expression's peak: per vertex its displacement, m, and per face
-/// triangle its expressive bulge (§3.3.1), m.
+/// triangle its expressive bulge (§3.3.1), m, the stretch across its wrinkle direction and its
+/// band size, m (1 and 0 for a triangle the skin model leaves out).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pilot {
     pub displacement_m: Vec<f64>,
     pub bulge_m: Vec<f64>,
+    pub stretch_across: Vec<f64>,
+    pub band_m: Vec<f64>,
 }
 
 impl Pilot {
@@ -230,14 +308,21 @@ impl Pilot {
             .map(|(p, r)| (p - r).norm())
             .collect();
         let mut bulge_m = vec![0.0; face.mesh.triangle_count()];
+        let mut stretch_across = vec![1.0; face.mesh.triangle_count()];
+        let mut band_m = vec![0.0; face.mesh.triangle_count()];
         for (slot, &stretch) in scratch.stretch_across.iter().enumerate() {
-            bulge_m[whole.triangle_ids[slot].index()] =
-                bulge_height_m(whole.triangle_band_m[slot], stretch);
+            let t = whole.triangle_ids[slot].index();
+            bulge_m[t] = bulge_height_m(whole.triangle_band_m[slot], stretch);
+            stretch_across[t] = stretch;
+            band_m[t] = whole.triangle_band_m[slot];
         }
-        if displacement_m.iter().chain(&bulge_m).all(|d| d.is_finite()) {
+        let fields = [&displacement_m, &bulge_m, &stretch_across];
+        if fields.iter().all(|f| f.iter().all(|d| d.is_finite())) {
             Ok(Pilot {
                 displacement_m,
                 bulge_m,
+                stretch_across,
+                band_m,
             })
         } else {
             Err("the equilibrium is not finite".to_owned())
