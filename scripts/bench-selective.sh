@@ -5,7 +5,8 @@
 #   pipelines/forehead-at-50.toml  (permanent wrinkles at 50 only: the life from 20 to 50)
 # and prints each run's wall time, the brow raise's seconds in both, the triangles simulated
 # against the face's, and the life's bands and cycles in both. Also checks that the brow raise
-# of the selective scene has the output hash of the default scene's.
+# of the selective scene has the output hash of the default scene's, and the forehead scene's
+# permanent wrinkles at 40 those of the default scene's.
 # Usage: scripts/bench-selective.sh [THREADS]
 #   SKINAGE=path/to/skinage runs that build instead (an older one, for before/after in turn);
 #   by default it builds this tree's release binary.
@@ -49,6 +50,8 @@ for scene, stages in [("forehead-at-50", forehead), ("default", default)]:
     life = stages["plasticity"]
     print(f"  life in {scene:<16} {life['wall_s']:8.1f} s, {life['counts']['bands']} bands, "
           f"{life['counts']['cycles_simulated']} cycles simulated")
-if not same:
+age40 = forehead["plasticity.age40"]["output"] == default["plasticity.age40"]["output"]
+print(f"  plasticity.age40 output hash the same in both: {age40}")
+if not (same and age40):
     sys.exit(1)
 PY

@@ -185,6 +185,47 @@ fn the_shipped_selective_scenes_plan_what_they_say() {
     );
 }
 
+/// The shipped selective scenes are the default scene asked for less: every section the same
+/// (the forehead's target ages aside, which add 50), so what they compute is the default run's.
+#[test]
+fn the_shipped_selective_scenes_are_the_default_scene_asked_for_less() {
+    let default = Scene::load(&pipelines().join("default.toml")).unwrap();
+    for name in ["brow-raise.toml", "forehead-at-50.toml"] {
+        let mut scene = Scene::load(&pipelines().join(name)).unwrap();
+        assert!(scene.outputs.is_some(), "{name}");
+        scene.name = default.name.clone();
+        scene.description = default.description.clone();
+        scene.source_bytes = default.source_bytes.clone();
+        scene.source_path = default.source_path.clone();
+        scene.outputs = None;
+        if name == "forehead-at-50.toml" {
+            let ages = &mut scene.aging.as_mut().unwrap().schedule.target_ages_years;
+            assert_eq!(*ages, [40.0, 50.0, 60.0, 80.0]);
+            ages.retain(|&a| a != 50.0);
+            // The sagging stage runs at the aging's ages.
+            let sagging = &mut scene.sagging.as_mut().unwrap().target_ages_years;
+            sagging.retain(|&a| a != 50.0);
+        }
+        for (section, same) in [
+            ("face", scene.face == default.face),
+            (
+                "anatomy",
+                scene.atlas == default.atlas && scene.materials == default.materials,
+            ),
+            ("expressions", scene.expressions == default.expressions),
+            ("aging", scene.aging == default.aging),
+            ("sagging", scene.sagging == default.sagging),
+            ("render", scene.render == default.render),
+        ] {
+            assert!(same, "{name}: [{section}] differs from default.toml's");
+        }
+        assert!(
+            scene == default,
+            "{name} differs from default.toml beyond its outputs"
+        );
+    }
+}
+
 #[test]
 fn an_output_the_scene_cannot_make_is_an_error_naming_it() {
     for (extra, key, value) in [

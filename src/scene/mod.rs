@@ -46,8 +46,9 @@
 //! min_step_us = 0           # explicit: selective mass scaling floor (0 = off; reported)
 //! active_margin_mm = 25     # skin farther than this from the driven skin is held at rest
 //! margin_tolerance = 0.01   # optional, replaces the margin: skin a pilot equilibrium of the
-//!                           # held expression moves by less than this share of its peak is held
-//!                           # at rest (see skin::region)
+//!                           # held expression moves and bulges by less than this share of its
+//!                           # peaks, and too little to push compressed skin's bulge past that
+//!                           # share, is held at rest (see skin::region)
 //!
 //! [aging]                   # optional (needs [anatomy]): stage `plasticity`
 //! library = "expressions/library.toml"   # where the repertoire's expressions are defined

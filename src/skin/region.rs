@@ -10,14 +10,20 @@
 //! **Region.** A vertex is simulated when the pilot moves it by more than `tolerance` times the
 //! pilot's largest displacement, when it is a corner of a triangle the pilot bulges by more than
 //! that share of its largest bulge, or when it is tied to a contracted muscle; then one ring of
-//! triangles more; the rest is held at rest. So the held skin is where the held expression moves
-//! it, and bulges it, by at most that share of its peaks. Position alone is not enough: the
-//! bulge's square-root law turns a small strain past its onset into a large height, so skin
-//! that barely moves can still wrinkle. The estimate recorded is the larger of the largest pilot
+//! triangles more; then every held vertex near enough to compressed skin that holding it could
+//! move that skin's bulge by more than the tolerance's share of the peak bulge (its pilot
+//! displacement over its distance to a triangle, a strain, against [`held_strain_allowance`]);
+//! the rest is held at rest. So the held skin is where the held expression moves it, and bulges
+//! it, by at most that share of its peaks, and far enough from skin near the bulge's onset.
+//! Position alone is not enough: the bulge's square-root law turns a small strain past its onset
+//! into a large height, so skin that barely moves can still wrinkle, and a held boundary whose
+//! skin should move by a few µm changes the compression of simulated skin millimetres inside it
+//! enough to raise or flatten a bulge there. The estimate recorded is the larger of the largest pilot
 //! displacement of a held vertex and the largest pilot bulge of a triangle with every corner
 //! held, each relative to the pilot's peak (at most the tolerance). It is the pilot's estimate,
-//! not a bound on the dynamic run, whose peak bulge is more sensitive still; the error
-//! measured against the whole face's simulation is in docs/selective.md.
+//! not a bound on the dynamic run: a fast expression compresses skin in passing that its
+//! equilibrium stretches, which no static pilot sees; the error measured against the whole
+//! face's simulation is in docs/selective.md.
 //!
 //! A pilot the solver cannot finish leaves the whole face simulated (nothing held, no
 //! restriction error), and says so.
