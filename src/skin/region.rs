@@ -178,7 +178,7 @@ impl ActiveRegion {
                 "region: the pilot failed ({failure}), so the whole face is simulated; {simulated}"
             ),
             None => format!(
-                "region: skin the held expression moves or bulges by more than {} of its peaks (a pilot equilibrium: {:.0} µm displacement) and a ring around it is simulated, the rest held at rest; {simulated}, reaching {:.1} mm from the skin the muscles pull; estimated error of the held skin {:.2} % of the peaks (the largest pilot displacement or bulge held)",
+                "region: skin the held expression moves or bulges by more than {} of its peaks (a pilot equilibrium: {:.0} µm displacement), a ring around it and the skin near enough to compressed skin to move its bulge by that share are simulated, the rest held at rest; {simulated}, reaching {:.1} mm from the skin the muscles pull; estimated error of the held skin {:.2} % of the peaks (the largest pilot displacement or bulge held)",
                 percent(self.tolerance),
                 self.pilot_peak_m * 1e6,
                 self.reach_m * 1e3,
