@@ -526,18 +526,7 @@ impl AssembledSystem {
         for _ in 0..settings.max_iterations {
             self.counts.newton_iterations += 1;
             model.forces_into(positions, contractions, scratch, &mut forces);
-            // The gradient of Φ, into the right-hand side as −∇Φ.
-            for (k, &v) in self.free_vertices.iter().enumerate() {
-                let j = v as usize;
-                let mut minus_gradient = forces[j];
-                if let Some((predicted, dt_s)) = inertia {
-                    minus_gradient -=
-                        (positions[j] - predicted[j]) * (model.lumped_mass_kg[j] / (dt_s * dt_s));
-                }
-                for a in 0..3 {
-                    self.rhs[3 * k + a] = minus_gradient[a];
-                }
-            }
+            self.minus_gradient_into_rhs(model, positions, &forces, inertia);
             let gradient_rhs = self.rhs.clone();
             // The exact H at this iterate is CG's operator; the projected one is factorised
             // afresh here when the kept factor no longer preconditions it well.
@@ -563,17 +552,12 @@ impl AssembledSystem {
                 if kept_tried {
                     self.trusted_distance_m = moved_m;
                 }
-                if !(exact_allowed && self.factorize_exact()) {
-                    exact_allowed = false;
-                    if hessians == Hessian::Exact {
-                        self.assemble(model, positions, mass_scale, Hessian::Projected);
-                    }
-                    if let Err(e) = self.factorize() {
-                        result = Err(e);
-                        break;
-                    }
+                let refreshed =
+                    self.refresh_factor(model, positions, mass_scale, hessians, &mut exact_allowed);
+                if let Err(e) = refreshed {
+                    result = Err(e);
+                    break;
                 }
-                self.keep_factor_positions(positions);
                 outcome = self.preconditioned_solve(&gradient_rhs);
                 if kept_tried && !matches!(outcome, Cg::Converged(_)) {
                     // A fresh factor fails as well: the projection, not the distance, is at
@@ -606,21 +590,16 @@ impl AssembledSystem {
                 Some(value) => value,
                 None => self.potential_j(model, positions, contractions, inertia),
             };
-            let mut lambda = 1.0;
-            let mut accepted = None;
-            for _ in 0..MAX_HALVINGS {
-                positions_copy(positions, &mut trial);
-                self.apply(&mut trial, positions, &step, lambda);
-                let value = self.potential_j(model, &trial, contractions, inertia);
-                // Strictly lower as well: at Φ's rounding floor the Armijo bound reads Φ itself.
-                if value < start && value <= start + ARMIJO * lambda * slope {
-                    accepted = Some(value);
-                    break;
-                }
-                self.counts.line_search_halvings += 1;
-                lambda *= 0.5;
-            }
-            let Some(end) = accepted else {
+            let searched = self.search_line(
+                model,
+                positions,
+                &mut trial,
+                &step,
+                (start, slope),
+                contractions,
+                inertia,
+            );
+            let Some((end, lambda)) = searched else {
                 // No step along δ lowers Φ: at its rounding floor.
                 converged = true;
                 break;
@@ -639,6 +618,79 @@ impl AssembledSystem {
         self.forces = forces;
         self.trial = trial;
         result
+    }
+
+    /// A fresh factor at `positions`: the exact matrix's while `exact_allowed` (cleared once it
+    /// is found indefinite), else the projected one's (assembled here unless `assembled`
+    /// already holds it).
+    fn refresh_factor(
+        &mut self,
+        model: &SkinModel,
+        positions: &[Vector3<f64>],
+        mass_scale: f64,
+        assembled: Hessian,
+        exact_allowed: &mut bool,
+    ) -> Result<(), AssembledError> {
+        if !(*exact_allowed && self.factorize_exact()) {
+            *exact_allowed = false;
+            if assembled == Hessian::Exact {
+                self.assemble(model, positions, mass_scale, Hessian::Projected);
+            }
+            self.factorize()?;
+        }
+        self.keep_factor_positions(positions);
+        Ok(())
+    }
+
+    /// The right-hand side as −∇Φ at `positions`, from the model's `forces` there and the
+    /// inertia term of backward Euler where there is one.
+    fn minus_gradient_into_rhs(
+        &mut self,
+        model: &SkinModel,
+        positions: &[Vector3<f64>],
+        forces: &[Vector3<f64>],
+        inertia: Option<(&[Vector3<f64>], f64)>,
+    ) {
+        for (k, &v) in self.free_vertices.iter().enumerate() {
+            let j = v as usize;
+            let mut minus_gradient = forces[j];
+            if let Some((predicted, dt_s)) = inertia {
+                minus_gradient -=
+                    (positions[j] - predicted[j]) * (model.lumped_mass_kg[j] / (dt_s * dt_s));
+            }
+            for a in 0..3 {
+                self.rhs[3 * k + a] = minus_gradient[a];
+            }
+        }
+    }
+
+    /// Backtracking along `step` from `positions` (Φ = `start`, directional derivative
+    /// `slope`): the first halving that satisfies Armijo, as (Φ there, the step's fraction),
+    /// left in `trial`; `None` when no halving lowers Φ.
+    #[allow(clippy::too_many_arguments)]
+    fn search_line(
+        &mut self,
+        model: &SkinModel,
+        positions: &[Vector3<f64>],
+        trial: &mut Vec<Vector3<f64>>,
+        step: &[f64],
+        (start, slope): (f64, f64),
+        contractions: &[f64],
+        inertia: Option<(&[Vector3<f64>], f64)>,
+    ) -> Option<(f64, f64)> {
+        let mut lambda = 1.0;
+        for _ in 0..MAX_HALVINGS {
+            positions_copy(positions, trial);
+            self.apply(trial, positions, step, lambda);
+            let value = self.potential_j(model, trial, contractions, inertia);
+            // Strictly lower as well: at Φ's rounding floor the Armijo bound reads Φ itself.
+            if value < start && value <= start + ARMIJO * lambda * slope {
+                return Some((value, lambda));
+            }
+            self.counts.line_search_halvings += 1;
+            lambda *= 0.5;
+        }
+        None
     }
 
     /// H·x for the exact Newton matrix (the upper triangle by column, mirrored), into `out`.

@@ -1079,22 +1079,7 @@ pub fn run_study_of(
             free_modes: measured.free_modes,
         };
         match measured.output {
-            Err(diagnosis) => {
-                if setting.axis == Axis::Reference {
-                    return Err(StudyError::ReferenceFailed {
-                        label: setting.label(),
-                        diagnosis: diagnosis.to_string(),
-                    });
-                }
-                if setting.axis == Axis::Refinement {
-                    // Without every level there is no series and no limit to measure against.
-                    return Err(StudyError::ReferenceFailed {
-                        label: setting.label(),
-                        diagnosis: format!("a level of the refinement series stopped: {diagnosis}"),
-                    });
-                }
-                row.failure = Some(diagnosis.to_string());
-            }
+            Err(diagnosis) => row.failure = Some(failed_row(&setting, &diagnosis)?),
             Ok(output) => {
                 let fields = coarse_fields(
                     &output,
@@ -1140,6 +1125,26 @@ pub fn run_study_of(
         rows,
         convergence,
     })
+}
+
+/// A row whose simulation stopped: its diagnosis, or the study's end when the row is the
+/// reference or a level of the refinement series (without every level there is no series and
+/// no limit to measure against).
+fn failed_row(
+    setting: &StudySetting,
+    diagnosis: &impl std::fmt::Display,
+) -> Result<String, StudyError> {
+    match setting.axis {
+        Axis::Reference => Err(StudyError::ReferenceFailed {
+            label: setting.label(),
+            diagnosis: diagnosis.to_string(),
+        }),
+        Axis::Refinement => Err(StudyError::ReferenceFailed {
+            label: setting.label(),
+            diagnosis: format!("a level of the refinement series stopped: {diagnosis}"),
+        }),
+        _ => Ok(diagnosis.to_string()),
+    }
 }
 
 /// Indices of the rows on the Pareto front of (time, error): finished, and no other finished row
