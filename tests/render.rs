@@ -48,6 +48,28 @@ fn the_rasterizer_covers_exactly_the_pixels_whose_centres_lie_in_the_triangle() 
 }
 
 /// A flat 20 mm square in z = 0 whose UVs are its coordinates over 20 mm.
+#[test]
+fn tiles_pass_their_state_through_their_pixels_in_row_major_order() {
+    use skinage::render::encode_srgb;
+    let (width, height) = (6, 4);
+    let mut canvas = Canvas::new(width, height, [0.0; 3]);
+    // Each pixel counts how many of its tile's pixels came before it (itself included) and
+    // leaves the tile's last pixel unshaded.
+    canvas.par_shade_blocks(2, |_x, _y, seen: &mut usize| {
+        *seen += 1;
+        (*seen < 4).then_some([*seen as f32 / 4.0, 0.0, 0.0])
+    });
+    let picture = canvas.downsample(1);
+    for y in 0..height {
+        for x in 0..width {
+            let order = 1 + x % 2 + 2 * (y % 2);
+            let expected = if order < 4 { order as f32 / 4.0 } else { 0.0 };
+            let red = picture.get_pixel(x as u32, y as u32).0[0];
+            assert_eq!(red, encode_srgb(expected), "pixel ({x}, {y})");
+        }
+    }
+}
+
 fn flat_square() -> skinage::mesh::FaceMesh {
     let obj = "v 0 0 0\nv 0.02 0 0\nv 0.02 0.02 0\nv 0 0.02 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
     skinage::mesh::parse_obj(

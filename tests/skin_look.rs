@@ -326,8 +326,28 @@ fn render_keys_out_of_range_are_refused_by_name() {
             "render.closeup_mm_per_pixel",
         ),
         ("portrait_mm_per_pixel = 50", "render.portrait_mm_per_pixel"),
+        (
+            "portrait_mm_per_pixel = 0.01",
+            "render.portrait_mm_per_pixel",
+        ),
+        ("closeup_mm_per_pixel = 3", "render.closeup_mm_per_pixel"),
+        (
+            "views_yaw_deg = [0, 10, 20, 30, 40]",
+            "render.views_yaw_deg",
+        ),
+        ("views_yaw_deg = [-91]", "render.views_yaw_deg"),
+        ("panel_size = [8, 576]", "render.panel_size"),
+        ("panel_size = [512, 9000]", "render.panel_size"),
+        ("furrow_darkening = 1.5", "render.furrow_darkening"),
+        ("texture_resolution = 8", "render.texture_resolution"),
+        ("texture_resolution = 16384", "render.texture_resolution"),
     ] {
-        let changed = text.replace("[render]\n", &format!("[render]\n{line}\n"));
+        // The scene sets its texture resolution: the case replaces that line.
+        let changed = if line.starts_with("texture_resolution") {
+            text.replace("texture_resolution = 1024", line)
+        } else {
+            text.replace("[render]\n", &format!("[render]\n{line}\n"))
+        };
         assert_ne!(changed, text);
         let err = skinage::scene::Scene::parse(&path, changed.into_bytes()).unwrap_err();
         let message = err.to_string();

@@ -57,7 +57,7 @@ impl StageId {
             StageId::Expressions => 7,
             StageId::Plasticity => 6,
             StageId::Sagging => 2,
-            StageId::Render => 5,
+            StageId::Render => 6,
         }
     }
 

@@ -246,18 +246,37 @@ impl Canvas {
         visible
     }
 
-    /// Fills every pixel's colour from `shade(x, y)`, rows in parallel (each pixel is its own
-    /// pure function, so the result does not depend on the thread count).
-    pub fn par_shade(&mut self, shade: impl Fn(usize, usize) -> Option<[f32; 3]> + Sync) {
+    /// Fills every pixel's colour from `shade(x, y, state)`, in `block`×`block` tiles (the
+    /// supersamples of one output pixel), block rows in parallel: `state` starts as
+    /// `S::default()` in each tile and passes through its pixels in row-major order, so a tile
+    /// can share work among its pixels; each tile is its own pure function, so the result does
+    /// not depend on the thread count. The canvas's sides are multiples of `block`.
+    pub fn par_shade_blocks<S: Default>(
+        &mut self,
+        block: usize,
+        shade: impl Fn(usize, usize, &mut S) -> Option<[f32; 3]> + Sync,
+    ) {
         use rayon::prelude::*;
         let width = self.width;
+        assert!(
+            block > 0 && width.is_multiple_of(block) && self.height.is_multiple_of(block),
+            "canvas {}×{} is not made of {block}×{block} tiles",
+            width,
+            self.height
+        );
         self.color
-            .par_chunks_mut(width)
+            .par_chunks_mut(width * block)
             .enumerate()
-            .for_each(|(y, row)| {
-                for (x, c) in row.iter_mut().enumerate() {
-                    if let Some(colour) = shade(x, y) {
-                        *c = colour;
+            .for_each(|(tile_row, rows)| {
+                for tile_x in 0..width / block {
+                    let mut state = S::default();
+                    for dy in 0..block {
+                        for dx in 0..block {
+                            let (x, y) = (tile_x * block + dx, tile_row * block + dy);
+                            if let Some(colour) = shade(x, y, &mut state) {
+                                rows[dy * width + x] = colour;
+                            }
+                        }
                     }
                 }
             });

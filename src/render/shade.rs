@@ -21,6 +21,11 @@
 //!   than its millimetre path). Visibility scales the
 //!   ambient light fully, the direct light by 60 % of the micro-relief's part, the specular by
 //!   its square.
+//! - *Micro-relief per pixel.* The micro-relief is evaluated once per output pixel (at its
+//!   first covered sample, in row-major order, with the pixel as its footprint) and its
+//!   gradient and visibility shared by the pixel's 2×2 samples: its furrows narrower than a
+//!   pixel are widened to the pixel's footprint ([`super::skin_relief`]), so the samples
+//!   would resolve nothing finer of it, and it is the costliest part of a sample.
 //! - *Diffuse.* Wrap lighting, max(0, (n·l + w)/(1 + w)), with a wider wrap for red than for
 //!   green and blue, and each channel's normal softened toward the unbumped one by how far that
 //!   colour scatters under the skin (red most), keeping only a part of the micro-relief's tilt
@@ -40,7 +45,7 @@
 
 use super::furrows::{FurrowField, FurrowLight};
 use super::layers::{surface_gradient, Layer};
-use super::skin_relief::MicroRelief;
+use super::skin_relief::{MicroRelief, ReliefSample};
 use super::views::Framing;
 use super::Canvas;
 use crate::mesh::FaceMesh;
@@ -271,96 +276,106 @@ fn shaded_view(
     let mut canvas = Canvas::new(width, height, BACKGROUND);
     let visible = canvas.visible_fragments(&camera, corners);
     let sample_m = framing.pixel_m / SUPERSAMPLE as f64;
-    canvas.par_shade(|x, y| {
-        let (triangle, weights) = visible[y * width + x]?;
-        let w = weights.map(f64::from);
-        let tri = look.mesh.triangle_vertices[triangle as usize];
-        let mix3 = |values: &[Vector3<f64>]| {
-            values[tri[0].index()] * w[0]
-                + values[tri[1].index()] * w[1]
-                + values[tri[2].index()] * w[2]
-        };
-        let mix_points = |points: &[Point3<f64>]| {
-            Point3::from(
-                points[tri[0].index()].coords * w[0]
-                    + points[tri[1].index()].coords * w[1]
-                    + points[tri[2].index()].coords * w[2],
-            )
-        };
-        let uv_corners = look.mesh.corner_texcoords[triangle as usize];
-        let uv = Point2::from(
-            uv_corners[0].coords * w[0] + uv_corners[1].coords * w[1] + uv_corners[2].coords * w[2],
-        );
-        let p = mix_points(look.positions_m);
-        let view = camera.toward_eye(p);
-        let mut n = mix3(&frames.normals).try_normalize(0.0).unwrap_or(view);
-        // Seen from behind (the inside of a lip or an eyelid): light the side facing the eye.
-        if n.dot(&view) < 0.0 {
-            n = -n;
-        }
-        let (grad_u, grad_v) = (mix3(&frames.grad_u), mix3(&frames.grad_v));
-        let on_surface = |g: nalgebra::Vector2<f64>| {
-            let v = grad_u * g.x + grad_v * g.y;
-            v - n * v.dot(&n)
-        };
-        let furrow = look.furrows.sample(uv, sample_m);
-        let wrinkled = (n - on_surface(furrow.gradient_uv))
-            .try_normalize(0.0)
-            .unwrap_or(n);
-        let fibre = tri
-            .iter()
-            .zip(w)
-            .filter_map(|(v, wk)| look.fibre_directions[v.index()].map(|f| f * wk))
-            .fold(Vector3::zeros(), |a, b| a + b);
-        let axis = furrow_axis(n, fibre, look.lateral);
-        let micro = look
-            .relief
-            .sample(mix_points(look.rest_positions_m), axis, sample_m);
-        let tangential = micro.gradient - n * micro.gradient.dot(&n);
-        let bumped = (wrinkled - tangential).try_normalize(0.0).unwrap_or(n);
-        let furrow_light = match on_surface(furrow.away_uv).try_normalize(1e-12) {
-            Some(away) => FurrowLight::new(&furrow, n, away, bumped),
-            None => FurrowLight::open(n),
-        };
-        // Light scattered under the skin fills a furrow far narrower than its path (about a
-        // millimetre): the diffuse light keeps only part of the micro-relief's occlusion.
-        let micro_diffuse = 1.0 - MICRO_OCCLUSION_DIFFUSE * (1.0 - micro.visibility);
-        let visibility = furrow_light.visibility * micro_diffuse;
-        let specular_visibility = furrow_light.visibility * micro.visibility;
-        // The lights are broad: besides the shadow of their centre, a furrow's walls hide part
-        // of their extent, as they hide part of the sky.
-        let direct = (1.0 - 0.6 * (1.0 - micro_diffuse))
-            * (1.0 - FURROW_OCCLUSION_DIRECT * (1.0 - furrow_light.visibility));
-        let albedo = look.albedo.sample(uv).map(f64::from);
-        let soft: [Vector3<f64>; 3] = std::array::from_fn(|k| {
-            let diffuse_normal = wrinkled - tangential * lighting.micro_diffuse_tilt[k];
-            (diffuse_normal * (1.0 - lighting.softening[k]) + n * lighting.softening[k])
+    // The micro-relief is found once per output pixel (at its first covered sample, with the
+    // pixel as its footprint) and shared by the pixel's samples.
+    canvas.par_shade_blocks(
+        SUPERSAMPLE,
+        |x, y, pixel_relief: &mut Option<ReliefSample>| {
+            let (triangle, weights) = visible[y * width + x]?;
+            let w = weights.map(f64::from);
+            let tri = look.mesh.triangle_vertices[triangle as usize];
+            let mix3 = |values: &[Vector3<f64>]| {
+                values[tri[0].index()] * w[0]
+                    + values[tri[1].index()] * w[1]
+                    + values[tri[2].index()] * w[2]
+            };
+            let mix_points = |points: &[Point3<f64>]| {
+                Point3::from(
+                    points[tri[0].index()].coords * w[0]
+                        + points[tri[1].index()].coords * w[1]
+                        + points[tri[2].index()].coords * w[2],
+                )
+            };
+            let uv_corners = look.mesh.corner_texcoords[triangle as usize];
+            let uv = Point2::from(
+                uv_corners[0].coords * w[0]
+                    + uv_corners[1].coords * w[1]
+                    + uv_corners[2].coords * w[2],
+            );
+            let p = mix_points(look.positions_m);
+            let view = camera.toward_eye(p);
+            let mut n = mix3(&frames.normals).try_normalize(0.0).unwrap_or(view);
+            // Seen from behind (the inside of a lip or an eyelid): light the side facing the eye.
+            if n.dot(&view) < 0.0 {
+                n = -n;
+            }
+            let (grad_u, grad_v) = (mix3(&frames.grad_u), mix3(&frames.grad_v));
+            let on_surface = |g: nalgebra::Vector2<f64>| {
+                let v = grad_u * g.x + grad_v * g.y;
+                v - n * v.dot(&n)
+            };
+            let furrow = look.furrows.sample(uv, sample_m);
+            let wrinkled = (n - on_surface(furrow.gradient_uv))
                 .try_normalize(0.0)
-                .unwrap_or(n)
-        });
-        let mut diffuse = [lighting.ambient * visibility; 3];
-        let mut specular = 0.0;
-        for (l, intensity) in lights {
-            let lit = furrow_light.unshadowed(l);
-            for k in 0..3 {
-                let wrap = lighting.wrap[k];
-                let reached = lit + (1.0 - lit) * 0.5 * lighting.softening[k];
-                diffuse[k] += intensity
-                    * direct
-                    * reached
-                    * ((soft[k].dot(&l) + wrap) / (1.0 + wrap)).max(0.0);
+                .unwrap_or(n);
+            let micro = *pixel_relief.get_or_insert_with(|| {
+                let fibre = tri
+                    .iter()
+                    .zip(w)
+                    .filter_map(|(v, wk)| look.fibre_directions[v.index()].map(|f| f * wk))
+                    .fold(Vector3::zeros(), |a, b| a + b);
+                let axis = furrow_axis(n, fibre, look.lateral);
+                look.relief
+                    .sample(mix_points(look.rest_positions_m), axis, framing.pixel_m)
+            });
+            let tangential = micro.gradient - n * micro.gradient.dot(&n);
+            let bumped = (wrinkled - tangential).try_normalize(0.0).unwrap_or(n);
+            let furrow_light = match on_surface(furrow.away_uv).try_normalize(1e-12) {
+                Some(away) => FurrowLight::new(&furrow, n, away, bumped),
+                None => FurrowLight::open(n),
+            };
+            // Light scattered under the skin fills a furrow far narrower than its path (about a
+            // millimetre): the diffuse light keeps only part of the micro-relief's occlusion.
+            let micro_diffuse = 1.0 - MICRO_OCCLUSION_DIFFUSE * (1.0 - micro.visibility);
+            let visibility = furrow_light.visibility * micro_diffuse;
+            let specular_visibility = furrow_light.visibility * micro.visibility;
+            // The lights are broad: besides the shadow of their centre, a furrow's walls hide part
+            // of their extent, as they hide part of the sky.
+            let direct = (1.0 - 0.6 * (1.0 - micro_diffuse))
+                * (1.0 - FURROW_OCCLUSION_DIRECT * (1.0 - furrow_light.visibility));
+            let albedo = look.albedo.sample(uv).map(f64::from);
+            let soft: [Vector3<f64>; 3] = std::array::from_fn(|k| {
+                let diffuse_normal = wrinkled - tangential * lighting.micro_diffuse_tilt[k];
+                (diffuse_normal * (1.0 - lighting.softening[k]) + n * lighting.softening[k])
+                    .try_normalize(0.0)
+                    .unwrap_or(n)
+            });
+            let mut diffuse = [lighting.ambient * visibility; 3];
+            let mut specular = 0.0;
+            for (l, intensity) in lights {
+                let lit = furrow_light.unshadowed(l);
+                for k in 0..3 {
+                    let wrap = lighting.wrap[k];
+                    let reached = lit + (1.0 - lit) * 0.5 * lighting.softening[k];
+                    diffuse[k] += intensity
+                        * direct
+                        * reached
+                        * ((soft[k].dot(&l) + wrap) / (1.0 + wrap)).max(0.0);
+                }
+                let lambert = bumped.dot(&l);
+                if lambert > 0.0 {
+                    specular += intensity
+                        * lit
+                        * lambert
+                        * kelemen_szirmay_kalos(bumped, l, view, lighting);
+                }
             }
-            let lambert = bumped.dot(&l);
-            if lambert > 0.0 {
-                specular +=
-                    intensity * lit * lambert * kelemen_szirmay_kalos(bumped, l, view, lighting);
-            }
-        }
-        let specular = specular * specular_visibility * specular_visibility;
-        Some(std::array::from_fn(|k| {
-            (albedo[k] * diffuse[k] + specular) as f32
-        }))
-    });
+            let specular = specular * specular_visibility * specular_visibility;
+            Some(std::array::from_fn(|k| {
+                (albedo[k] * diffuse[k] + specular) as f32
+            }))
+        },
+    );
     canvas.downsample(SUPERSAMPLE)
 }
 
