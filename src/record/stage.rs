@@ -54,7 +54,7 @@ impl StageId {
             StageId::Face => 1,
             StageId::Anatomy => 2,
             StageId::Muscles => 2,
-            StageId::Expressions => 7,
+            StageId::Expressions => 8,
             StageId::Plasticity => 7,
             StageId::Sagging => 2,
             StageId::Render => 6,
