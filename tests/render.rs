@@ -71,17 +71,7 @@ fn tiles_pass_their_state_through_their_pixels_in_row_major_order() {
 }
 
 fn flat_square() -> skinage::mesh::FaceMesh {
-    let obj = "v 0 0 0\nv 0.02 0 0\nv 0.02 0.02 0\nv 0 0.02 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
-    skinage::mesh::parse_obj(
-        std::path::Path::new("square.obj"),
-        obj,
-        skinage::mesh::LoadOptions {
-            unit: skinage::mesh::LengthUnit::M,
-            scale: 1.0,
-        },
-    )
-    .unwrap()
-    .0
+    flat_square_mesh(0.0, 0.02)
 }
 
 #[test]

@@ -330,17 +330,7 @@ fn default_face_crows_feet_fan_from_the_canthus() {
 fn crows_feet_lie_lateral_of_the_lateral_canthus_and_lid_lines_medial_of_it() {
     use nalgebra::{Point2, Point3, Vector3};
     use skinage::plasticity::{LineSample, WrinkleLine};
-    let obj = "v -0.1 -0.1 0\nv 0.1 -0.1 0\nv 0.1 0.1 0\nv -0.1 0.1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
-    let mesh = skinage::mesh::parse_obj(
-        std::path::Path::new("sheet.obj"),
-        obj,
-        skinage::mesh::LoadOptions {
-            unit: skinage::mesh::LengthUnit::M,
-            scale: 1.0,
-        },
-    )
-    .unwrap()
-    .0;
+    let mesh = flat_square_mesh(-0.1, 0.1);
     let regions = vec![Region::Periorbital; mesh.vertex_count()];
     let at = |x_mm: f64, y_mm: f64| Point3::new(x_mm * 1e-3, y_mm * 1e-3, 0.0);
     let frame = FaceFrame {
@@ -447,17 +437,7 @@ fn lines_of_a_uniform_field_run_across_its_compression_and_keep_their_spacing() 
     use skinage::plasticity::{lines, LineDirections, LineSettings};
     // A flat 40 mm square, compressed along y everywhere: the lines must run along x, across
     // the square, at least half the separation (2.5 bands = 5 mm) apart.
-    let obj = "v 0 0 0\nv 0.04 0 0\nv 0.04 0.04 0\nv 0 0.04 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
-    let mesh = skinage::mesh::parse_obj(
-        std::path::Path::new("square.obj"),
-        obj,
-        skinage::mesh::LoadOptions {
-            unit: skinage::mesh::LengthUnit::M,
-            scale: 1.0,
-        },
-    )
-    .unwrap()
-    .0;
+    let mesh = flat_square_mesh(0.0, 0.04);
     let mesh = skinage::mesh::subdivide(&mesh, 3);
     let n = mesh.vertex_count();
     let directions = LineDirections {
@@ -495,17 +475,7 @@ fn lines_of_a_uniform_field_run_across_its_compression_and_keep_their_spacing() 
 /// A flat 40 mm square refined three times, compressed along y everywhere: its line
 /// direction is x at every vertex.
 fn square_compressed_along_y() -> (FaceMesh, skinage::plasticity::LineDirections) {
-    let obj = "v 0 0 0\nv 0.04 0 0\nv 0.04 0.04 0\nv 0 0.04 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
-    let mesh = skinage::mesh::parse_obj(
-        std::path::Path::new("square.obj"),
-        obj,
-        skinage::mesh::LoadOptions {
-            unit: skinage::mesh::LengthUnit::M,
-            scale: 1.0,
-        },
-    )
-    .unwrap()
-    .0;
+    let mesh = flat_square_mesh(0.0, 0.04);
     let mesh = skinage::mesh::subdivide(&mesh, 3);
     let n = mesh.vertex_count();
     let directions = skinage::plasticity::LineDirections {

@@ -239,3 +239,19 @@ pub fn load_test_scene(path: &Path) -> Result<skinage::scene::Scene, skinage::sc
         },
     )
 }
+
+/// A flat square in z = 0 from (`from_m`, `from_m`) to (`to_m`, `to_m`) metres, two triangles,
+/// its UVs running 0 to 1 over it.
+pub fn flat_square_mesh(from_m: f64, to_m: f64) -> skinage::mesh::FaceMesh {
+    let (a, b) = (from_m, to_m);
+    let obj = format!(
+        "v {a} {a} 0\nv {b} {a} 0\nv {b} {b} 0\nv {a} {b} 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n"
+    );
+    let options = skinage::mesh::LoadOptions {
+        unit: skinage::mesh::LengthUnit::M,
+        scale: 1.0,
+    };
+    skinage::mesh::parse_obj(Path::new("square.obj"), &obj, options)
+        .expect("a flat square parses")
+        .0
+}
