@@ -148,6 +148,8 @@ pub struct AssembledSystem {
     /// without first trying the kept factor (see [`AssembledSystem::minimize`]).
     trusted_distance_m: f64,
     rhs: Vec<f64>,
+    /// −∇Φ at the current Newton iterate (the right-hand side before a solve overwrites it).
+    gradient_rhs: Vec<f64>,
     forces: Vec<Vector3<f64>>,
     trial: Vec<Vector3<f64>>,
     pub counts: SolverCounts,
@@ -300,6 +302,7 @@ impl AssembledSystem {
             factor_positions_m: Vec::new(),
             trusted_distance_m: f64::INFINITY,
             rhs: vec![0.0; dofs],
+            gradient_rhs: vec![0.0; dofs],
             forces: vec![Vector3::zeros(); n],
             trial: vec![Vector3::zeros(); n],
             counts: SolverCounts::default(),
@@ -513,6 +516,7 @@ impl AssembledSystem {
         let mass_scale = inertia.map_or(0.0, |(_, dt_s)| 1.0 / (dt_s * dt_s));
         let mut forces = std::mem::take(&mut self.forces);
         let mut trial = std::mem::take(&mut self.trial);
+        let mut gradient_rhs = std::mem::take(&mut self.gradient_rhs);
         if self.spring_stiffness.is_empty() {
             self.spring_stiffness = self.spring_matrices(model, contractions);
         }
@@ -527,7 +531,7 @@ impl AssembledSystem {
             self.counts.newton_iterations += 1;
             model.forces_into(positions, contractions, scratch, &mut forces);
             self.minus_gradient_into_rhs(model, positions, &forces, inertia);
-            let gradient_rhs = self.rhs.clone();
+            gradient_rhs.clone_from(&self.rhs);
             // The exact H at this iterate is CG's operator; the projected one is factorised
             // afresh here when the kept factor no longer preconditions it well.
             let moved_m = self.distance_from_factor_m(positions);
@@ -617,6 +621,7 @@ impl AssembledSystem {
         }
         self.forces = forces;
         self.trial = trial;
+        self.gradient_rhs = gradient_rhs;
         result
     }
 
