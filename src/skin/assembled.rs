@@ -520,8 +520,7 @@ impl AssembledSystem {
         if self.spring_stiffness.is_empty() {
             self.spring_stiffness = self.spring_matrices(model, contractions);
         }
-        let mut converged = false;
-        let mut result = Ok(());
+        let (mut converged, mut result) = (false, Ok(()));
         // Whether a refresh tries the exact matrix first (until it is found indefinite).
         let mut exact_allowed = true;
         // Φ at the current iterate, once known (the accepted trial's value).
