@@ -635,56 +635,107 @@ fn the_eyes_sphincter_takes_its_fissure_from_the_faces_eye_corners() {
     }
 }
 
-/// The corrugator supercilii on the atlas's own face (the canonical face, where the warp is the
-/// identity) at its dissected size: arising 3–14 mm from the midline and reaching no farther
-/// than 43 mm from it ("Anatomy of the corrugator supercilii muscle: part I", Plast Reconstr
-/// Surg, PMID 18040200; Park et al. 2003, Arch Facial Plast Surg 5:412), 12.6 mm wide on
-/// average (50 hemibrows, Surg Radiol Anat), narrowing toward its insertion in the mid-brow
-/// skin.
-#[test]
-#[ignore = "known failure: the atlas's corrugator is 5 mm across at its origin; drawn at its \
-            dissected size it ties 23 vertices a side of the aging scene's face (15 now) but adds \
-            oblique glabellar and forehead lines there and no vertical ones on the test faces, so it \
-            is not shipped (docs/wrinkles.md)"]
-fn the_corrugator_has_its_dissected_size_on_the_atlas_face() {
-    let scene = scene_until_muscles("canonical_refined.toml");
+/// A muscle's key points in the face's frame (mm): x from the midline (the inner canthi's
+/// midpoint) toward the subject's left, h above the same side's medial canthus;
+/// `points[across][along]` as the anatomy stage gives them.
+fn in_face_frame_mm(scene_file: &str, muscle: &str) -> Vec<Vec<(f64, f64)>> {
+    use skinage::plasticity::line_forms::FaceFrame;
+    let scene = scene_until_muscles(scene_file);
     let products = skinage::pipeline::run_products(&scene).unwrap();
     let anatomy = products.anatomy.as_ref().unwrap();
-    let side = |name: &str| {
-        let m = anatomy.muscles.iter().find(|m| m.name == name).unwrap();
-        // key_points[across][along]: row 0 is the origin, the last row the insertion.
-        let row = |j: usize| [m.key_points[0][j].position_m, m.key_points[1][j].position_m];
-        (row(0), row(m.key_points[0].len() - 1))
-    };
-    let (right_origin, right_insertion) = side("corrugator_supercilii_right");
-    let (left_origin, left_insertion) = side("corrugator_supercilii_left");
-    let mid = |p: [Point3<f64>; 2]| Point3::from((p[0].coords + p[1].coords) * 0.5);
-    // Mirror twins on a symmetric face: half their distance is the distance from the midline.
-    let from_midline_mm =
-        |r: [Point3<f64>; 2], l: [Point3<f64>; 2]| 0.5 * (mid(r) - mid(l)).norm() * 1e3;
-    let across_mm = |p: [Point3<f64>; 2]| (p[1] - p[0]).norm() * 1e3;
-    let origin_mm = from_midline_mm(right_origin, left_origin);
-    let insertion_mm = from_midline_mm(right_insertion, left_insertion);
-    assert!(
-        (3.0..=14.0).contains(&origin_mm),
-        "origin {origin_mm:.1} mm from the midline"
+    let frame = FaceFrame::from_features(&products.face, &anatomy.features).unwrap();
+    let (right, left) = (
+        frame.plane(&frame.right_inner),
+        frame.plane(&frame.left_inner),
     );
-    assert!(
-        (23.0..=43.0).contains(&insertion_mm),
-        "insertion {insertion_mm:.1} mm from the midline"
-    );
-    for (what, origin, insertion) in [
-        ("right", right_origin, right_insertion),
-        ("left", left_origin, left_insertion),
-    ] {
-        let (wide, narrow) = (across_mm(origin), across_mm(insertion));
-        assert!(
-            (8.0..=14.0).contains(&wide),
-            "{what}: {wide:.1} mm across at the origin"
-        );
-        assert!(
-            (4.0..wide).contains(&narrow),
-            "{what}: {narrow:.1} mm across at the insertion"
-        );
+    let midline = 0.5 * (right.0 + left.0);
+    let m = anatomy.muscles.iter().find(|m| m.name == muscle).unwrap();
+    m.key_points
+        .iter()
+        .map(|column| {
+            column
+                .iter()
+                .map(|p| {
+                    let (x, y) = frame.plane(&p.position_m);
+                    let canthus = if x < midline { right } else { left };
+                    ((x - midline) * 1e3, (y - canthus.1) * 1e3)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The corrugator supercilii arises from bone, so on every face it lies where the dissections
+/// find it relative to bone-fixed landmarks (the medial canthi, the midline), whatever the
+/// brow hair does: the origin (row 0) 3–14 mm from the midline (its medial and lateral origin
+/// points 2.9 ± 1.0 and 14.0 ± 2.8 mm from the nasion, Janis et al. 2007, "Anatomy of the
+/// corrugator supercilii muscle: part I", Plast Reconstr Surg 120:1647, PMID 18040200) and
+/// 10–20 mm above the medial canthus (the muscle lies where the vertical through the medial
+/// canthus meets the glabella's height, Lee et al. 2020, Clin Anat 33:795), 8–16 mm across
+/// (12.6 ± 3.3 mm, 50 hemibrows, "Anatomocosmetic implication rules of the corrugator
+/// supercilii muscle", Surg Radiol Anat), its insertion 23–43 mm from the midline (no
+/// farther than the lateralmost insertion, 43.3 ± 2.9 mm, Janis) and narrower, the fibres
+/// rising laterally. On the canonical face (the atlas's own) and on the scan, whose brow
+/// heads lie 13 mm above the medial canthi against the canonical face's 24 mm.
+#[test]
+fn the_corrugator_arises_from_bone_at_its_dissected_place_on_both_faces() {
+    for scene in ["canonical_refined.toml", "default.toml"] {
+        for side in ["right", "left"] {
+            let points = in_face_frame_mm(scene, &format!("corrugator_supercilii_{side}"));
+            let last = points[0].len() - 1;
+            let mid = |j: usize| {
+                let (a, b) = (points[0][j], points[1][j]);
+                (0.5 * (a.0 + b.0).abs(), 0.5 * (a.1 + b.1))
+            };
+            let across = |j: usize| {
+                let (a, b) = (points[0][j], points[1][j]);
+                (a.0 - b.0).hypot(a.1 - b.1)
+            };
+            let (origin, insertion) = (mid(0), mid(last));
+            let (wide, narrow) = (across(0), across(last));
+            let rise_deg = (insertion.1 - origin.1)
+                .atan2(insertion.0 - origin.0)
+                .to_degrees();
+            let said = format!(
+                "{scene}, {side}: origin {:.1} mm from the midline, {:.1} mm above the medial \
+                 canthus, {wide:.1} mm across; insertion {:.1} mm from the midline, {narrow:.1} \
+                 mm across; fibres rising {rise_deg:.0}°",
+                origin.0, origin.1, insertion.0
+            );
+            eprintln!("{said}");
+            assert!((3.0..=14.0).contains(&origin.0), "{said}");
+            assert!((10.0..=20.0).contains(&origin.1), "{said}");
+            assert!((8.0..=16.0).contains(&wide), "{said}");
+            assert!((23.0..=43.0).contains(&insertion.0), "{said}");
+            assert!((4.0..wide).contains(&narrow), "{said}");
+            assert!((0.0..=30.0).contains(&rise_deg), "{said}");
+        }
+    }
+}
+
+/// The procerus arises from the fascia over the lower nasal bone and the upper lateral nasal
+/// cartilage and inserts into the skin between the brows (Gray's Anatomy, 41st ed., ch. 30):
+/// on both faces its origin (row 0) lies within 6 mm of the medial canthi's height (the nasal
+/// bones lie between the canthi), its insertion 10–25 mm above them, within 8 mm of the
+/// midline.
+#[test]
+fn the_procerus_runs_from_the_nasal_bones_to_the_skin_between_the_brows_on_both_faces() {
+    for scene in ["canonical_refined.toml", "default.toml"] {
+        let points = in_face_frame_mm(scene, "procerus");
+        let last = points[0].len() - 1;
+        for column in &points {
+            let (origin, insertion) = (column[0], column[last]);
+            let said = format!(
+                "{scene}: origin ({:.1}, {:.1}) mm, insertion ({:.1}, {:.1}) mm (from the \
+                 midline, above the medial canthus)",
+                origin.0, origin.1, insertion.0, insertion.1
+            );
+            eprintln!("{said}");
+            assert!(origin.1.abs() <= 6.0 && origin.0.abs() <= 8.0, "{said}");
+            assert!(
+                (10.0..=25.0).contains(&insertion.1) && insertion.0.abs() <= 8.0,
+                "{said}"
+            );
+        }
     }
 }

@@ -281,12 +281,24 @@ fn default_face_fields_are_continuous_across_every_interior_edge() {
 }
 
 #[test]
-#[ignore = "known failure: no glabellar lines at 70: the corrugators tie none of the coarse \
-            face's vertices, the procerus 2; drawn at its dissected size the corrugator ties 1 a side, \
-            and twice refined (the aging scene) the glabella gets 7 lines, 2 of them at 71°, 2 at 60°, \
-            2 at 0° and 1 at 55° (docs/wrinkles.md)"]
+#[ignore = "known failure: no glabellar lines at 70: with the corrugator anchored to the eyes' \
+            corners at its dissected size it ties 1 vertex a side of the coarse face (its glabella \
+            has 14 triangles), the procerus 2; the face refined once gets 7 glabellar lines, 86°, \
+            86°, 77°, 77°, 70°, 70° and 37° (docs/wrinkles.md)"]
 fn canonical_face_glabellar_lines_are_vertical() {
     check_glabella(&forms(&canonical_life().1), "canonical");
+}
+
+/// On the face refined once, where the dissected corrugator ties 6 vertices a side.
+#[test]
+#[ignore = "known failure: 7 glabellar lines, 85 % of their length vertical (86°, 86°, 77°, 77°, \
+            70°, 70°) and one line at 37°, where the test asks 90 % vertical or procerus-like \
+            (docs/wrinkles.md)"]
+fn canonical_face_refined_once_glabellar_lines_are_vertical() {
+    check_glabella(
+        &forms(&canonical_life_refined_once().1),
+        "canonical refined once",
+    );
 }
 
 #[test]
@@ -304,12 +316,9 @@ fn canonical_face_forehead_lines_are_horizontal() {
     );
 }
 
+/// The corrugator and the procerus placed by the eyes' corners, not the brows (the scan's brow
+/// heads lie 13 mm above its medial canthi, the canonical face's 24 mm; docs/wrinkles.md).
 #[test]
-#[ignore = "known failure: 4 glabellar lines, 51°, 42°, 60° and 2° from horizontal: the \
-            corrugator, 5 mm across on the atlas's own face, is squeezed to about 3 mm on the scan (its \
-            inner brow landmark sits 0.032 of UV above its inner eye corner, the canonical face's \
-            0.125) and ties 2 and 3 vertices; drawn at its dissected size it ties 4 a side and the \
-            lines stay oblique, 26-60° (docs/wrinkles.md)"]
 fn default_face_glabellar_lines_are_vertical() {
     check_glabella(&forms(&default_life().1), "default");
 }

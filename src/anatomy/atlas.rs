@@ -18,6 +18,13 @@
 //!   and its lateral fibres sweep round that lateral canthus; without it both are taken from
 //!   the rings, which on a face whose UV layout bends round the eye lie where the warp puts
 //!   them, not where the eye is.
+//! - A muscle may name the feature points that place it, `anchors = ["right_eye_inner",
+//!   "left_eye_inner"]`: its key points then follow the similarity that takes those features
+//!   alone onto the face's (exactly for two, best in least squares for more;
+//!   [`super::AnchorMap`]) instead of the warp through every feature. A muscle that arises from bone
+//!   names bone-fixed features (the canthi are tied to the orbit by the palpebral ligaments),
+//!   not brow hair, whose place over the bone differs from face to face. The left twin takes
+//!   the names with `right_` and `left_` swapped.
 
 use super::Region;
 use nalgebra::Point2;
@@ -95,6 +102,7 @@ struct RawMuscle {
     region: Region,
     centre: Option<[f64; 2]>,
     canthi: Option<[String; 2]>,
+    anchors: Option<Vec<String>>,
     rows: Vec<Vec<[f64; 2]>>,
 }
 
@@ -109,6 +117,9 @@ pub struct AtlasMuscle {
     pub centre: Option<Point2<f64>>,
     /// A paired sphincter's medial and lateral canthus (feature points), atlas coordinates.
     pub canthi: Option<[Point2<f64>; 2]>,
+    /// The features that place this muscle (`anchors`), with their atlas positions; empty: the
+    /// warp through every feature places it.
+    pub anchors: Vec<(String, Point2<f64>)>,
     pub grid: Vec<Vec<Point2<f64>>>,
 }
 
@@ -266,6 +277,7 @@ impl Atlas {
                 }
             };
             let canthi = muscle_canthi(m, &features, &bad)?;
+            let anchors = muscle_anchors(m, &features, &bad)?;
             let twins: Vec<(String, Side, bool)> = match m.side {
                 Side::Midline => vec![(m.name.clone(), Side::Midline, false)],
                 _ => vec![
@@ -286,6 +298,11 @@ impl Atlas {
                     region: m.region,
                     centre: centre.map(map),
                     canthi: canthi.map(|[right, left]| if mirrored { left } else { right }),
+                    anchors: if mirrored {
+                        anchors.1.clone()
+                    } else {
+                        anchors.0.clone()
+                    },
                     grid: grid
                         .iter()
                         .map(|column| column.iter().map(|&p| map(p)).collect())
@@ -347,6 +364,50 @@ fn muscle_canthi(
             ))
         }
     })
+}
+
+type Anchors = Vec<(String, Point2<f64>)>;
+
+/// A muscle's anchors for the right twin (or the midline muscle) and for the left twin (`right_`
+/// and `left_` swapped in each name): named features, at least two, that define a map.
+fn muscle_anchors(
+    m: &RawMuscle,
+    features: &[(String, Point2<f64>)],
+    bad: &dyn Fn(String) -> AtlasError,
+) -> Result<(Anchors, Anchors), AtlasError> {
+    let Some(names) = &m.anchors else {
+        return Ok((Vec::new(), Vec::new()));
+    };
+    let find = |name: &str| {
+        features
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(n, p)| (n.clone(), *p))
+            .ok_or_else(|| bad(format!("`anchors` names `{name}`, which is not a feature")))
+    };
+    let swapped = |name: &str| match (name.strip_prefix("right_"), name.strip_prefix("left_")) {
+        (Some(rest), _) => format!("left_{rest}"),
+        (_, Some(rest)) => format!("right_{rest}"),
+        _ => name.to_owned(),
+    };
+    let right: Anchors = names.iter().map(|n| find(n)).collect::<Result<_, _>>()?;
+    let left: Anchors = names
+        .iter()
+        .map(|n| find(&swapped(n)))
+        .collect::<Result<_, _>>()?;
+    if right.len() < 2 {
+        return Err(bad(format!(
+            "`anchors` names {} feature; a map needs at least 2",
+            right.len()
+        )));
+    }
+    for anchors in [&right, &left] {
+        let points: Vec<Point2<f64>> = anchors.iter().map(|a| a.1).collect();
+        if super::anchors::AnchorMap::fit(&points, &points).is_none() {
+            return Err(bad("the `anchors` coincide: they define no map".into()));
+        }
+    }
+    Ok((right, left))
 }
 
 /// Coincident neighbours make the interpolation undefined; say which.

@@ -3,7 +3,10 @@
 //! Inputs: the [`Atlas`] (muscles drawn once in atlas coordinates), the face's [`Landmarks`]
 //! (the atlas's feature points on this face) and the face mesh of stage `face`.
 //! 1. A thin-plate-spline warp carries atlas coordinates onto the face's texture space; it maps
-//!    each atlas feature point exactly onto the face's.
+//!    each atlas feature point exactly onto the face's. A muscle that names its `anchors`
+//!    follows the map those features alone define instead ([`AnchorMap`]): a muscle that arises
+//!    from bone is placed by bone-fixed features, not pulled by every feature of the face
+//!    (brow hair included).
 //! 2. Each warped key point is located in the face's UV triangulation; its barycentric weights
 //!    in that UV triangle, applied to the same triangle in 3D, give its position on the skin.
 //!    A point in no UV triangle is an error naming the muscle and key point. A point in several
@@ -18,10 +21,12 @@
 //! mapped the same way (the warp takes a feature point onto the face's own landmark), and the
 //! region of every vertex.
 
+mod anchors;
 mod atlas;
 mod landmarks;
 mod regions;
 
+pub use anchors::AnchorMap;
 pub use atlas::{Atlas, AtlasError, AtlasMuscle, MuscleId, MuscleKind, Side};
 pub use landmarks::{
     known_topology, KnownTopology, Landmark, LandmarkError, Landmarks, Topology, KNOWN_TOPOLOGIES,
@@ -90,6 +95,12 @@ pub enum AnatomyError {
     Landmark(#[from] LandmarkError),
     #[error("{landmarks}: the atlas feature point `{feature}` is not given for this face")]
     FeatureMissing { feature: String, landmarks: PathBuf },
+    #[error("{landmarks}: muscle `{muscle}`: its anchors {} coincide on this face, so they define no map", anchors.join(", "))]
+    DegenerateAnchors {
+        landmarks: PathBuf,
+        muscle: String,
+        anchors: Vec<String>,
+    },
     #[error("{landmarks}: the feature points do not define a warp: {source}")]
     Warp {
         landmarks: PathBuf,
@@ -138,8 +149,12 @@ impl SurfaceMapper<'_> {
         muscle: &str,
         point: String,
         atlas_uv: Point2<f64>,
+        anchored: Option<&AnchorMap>,
     ) -> Result<SurfacePoint, AnatomyError> {
-        let face_uv = self.warp.apply(atlas_uv);
+        let face_uv = match anchored {
+            Some(map) => map.apply(atlas_uv),
+            None => self.warp.apply(atlas_uv),
+        };
         let mut hits = self.locator.locate(self.mesh, face_uv);
         if hits.is_empty() {
             // A point inside an eye or mouth opening of an open face belongs to its rim.
@@ -211,6 +226,41 @@ pub fn feature_warp(
     Ok((warp, features))
 }
 
+/// The map `muscle`'s anchors define (their atlas positions onto this face's), if it names any.
+fn anchor_map(
+    muscle: &AtlasMuscle,
+    features: &[FeaturePair],
+    landmarks: &Landmarks,
+) -> Result<Option<AnchorMap>, AnatomyError> {
+    if muscle.anchors.is_empty() {
+        return Ok(None);
+    }
+    let mut targets = Vec::with_capacity(muscle.anchors.len());
+    for (name, _) in &muscle.anchors {
+        let face =
+            features
+                .iter()
+                .find(|f| &f.0 == name)
+                .ok_or_else(|| AnatomyError::FeatureMissing {
+                    feature: name.clone(),
+                    landmarks: landmarks.path.clone(),
+                })?;
+        targets.push(face.2);
+    }
+    let sources: Vec<Point2<f64>> = muscle.anchors.iter().map(|a| a.1).collect();
+    let degenerate = || AnatomyError::DegenerateAnchors {
+        landmarks: landmarks.path.clone(),
+        muscle: muscle.name.clone(),
+        anchors: muscle.anchors.iter().map(|a| a.0.clone()).collect(),
+    };
+    let map = AnchorMap::fit(&sources, &targets).ok_or_else(degenerate)?;
+    // The face's anchors all in one place would shrink the muscle to a point.
+    if map.linear.determinant() <= 1e-12 {
+        return Err(degenerate());
+    }
+    Ok(Some(map))
+}
+
 /// The first texture coordinate of each vertex, in triangle order.
 fn first_vertex_texcoords(mesh: &FaceMesh) -> Vec<Point2<f64>> {
     let mut uvs = vec![None; mesh.vertex_count()];
@@ -236,22 +286,29 @@ pub fn map_anatomy(inputs: &AnatomyInputs<'_>) -> Result<AnatomyOutput, AnatomyE
     };
     let mut muscles = Vec::with_capacity(inputs.atlas.muscles.len());
     for muscle in &inputs.atlas.muscles {
+        let anchored = anchor_map(muscle, &features, inputs.landmarks)?;
+        let anchored = anchored.as_ref();
         let mut key_points = Vec::with_capacity(muscle.grid.len());
         for (i, column) in muscle.grid.iter().enumerate() {
             let mut mapped = Vec::with_capacity(column.len());
             for (j, &p) in column.iter().enumerate() {
-                mapped.push(mapper.map(&muscle.name, format!("key point ({i}, {j})"), p)?);
+                mapped.push(mapper.map(
+                    &muscle.name,
+                    format!("key point ({i}, {j})"),
+                    p,
+                    anchored,
+                )?);
             }
             key_points.push(mapped);
         }
         let centre = muscle
             .centre
-            .map(|c| mapper.map(&muscle.name, "centre".into(), c))
+            .map(|c| mapper.map(&muscle.name, "centre".into(), c, anchored))
             .transpose()?;
         let canthi = match muscle.canthi {
             Some([medial, lateral]) => Some([
-                mapper.map(&muscle.name, "medial canthus".into(), medial)?,
-                mapper.map(&muscle.name, "lateral canthus".into(), lateral)?,
+                mapper.map(&muscle.name, "medial canthus".into(), medial, None)?,
+                mapper.map(&muscle.name, "lateral canthus".into(), lateral, None)?,
             ]),
             None => None,
         };

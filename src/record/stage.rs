@@ -52,7 +52,7 @@ impl StageId {
     pub fn version(self) -> u32 {
         match self {
             StageId::Face => 1,
-            StageId::Anatomy => 2,
+            StageId::Anatomy => 3,
             StageId::Muscles => 2,
             StageId::Expressions => 8,
             StageId::Plasticity => 7,
