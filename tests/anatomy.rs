@@ -746,3 +746,51 @@ fn the_procerus_runs_from_the_nasal_bones_to_the_skin_between_the_brows_on_both_
         }
     }
 }
+
+/// The anchors' map is a similarity: two anchors are taken exactly onto the face's, more are
+/// taken exactly when a similarity relates them (any rotation, scale and shift), and anchors
+/// that coincide define none.
+#[test]
+fn anchors_define_the_similarity_that_takes_them_onto_the_face() {
+    use skinage::anatomy::AnchorMap;
+    let (angle, scale, shift) = (0.3_f64, 0.52, Vector3::new(0.04, 0.09, 0.0).xy());
+    let similar = |p: Point2<f64>| {
+        let (s, c) = angle.sin_cos();
+        Point2::new(
+            scale * (c * p.x - s * p.y) + shift.x,
+            scale * (s * p.x + c * p.y) + shift.y,
+        )
+    };
+    let corners = [
+        Point2::new(0.419, 0.613),
+        Point2::new(0.581, 0.613),
+        Point2::new(0.280, 0.624),
+        Point2::new(0.720, 0.624),
+    ];
+    for n in [2, 4] {
+        let targets: Vec<Point2<f64>> = corners[..n].iter().map(|&p| similar(p)).collect();
+        let map = AnchorMap::fit(&corners[..n], &targets).unwrap();
+        for p in [corners[0], Point2::new(0.47, 0.70), Point2::new(0.1, -0.3)] {
+            assert!(
+                (map.apply(p) - similar(p)).norm() < 1e-12,
+                "{n} anchors: {p}"
+            );
+        }
+    }
+    // Two anchors are matched exactly even when no similarity relates more of them.
+    let two = [Point2::new(0.3, 0.2), Point2::new(0.5, 0.7)];
+    let map = AnchorMap::fit(&corners[..2], &two).unwrap();
+    assert!((map.apply(corners[0]) - two[0]).norm() < 1e-12);
+    assert!((map.apply(corners[1]) - two[1]).norm() < 1e-12);
+    let same = [corners[0]; 3];
+    assert!(AnchorMap::fit(&same, &corners[..3]).is_none());
+    // An anchor that is not a feature is refused, naming the muscle.
+    let message = atlas_error(&FLAT_ATLAS.replace(
+        "name = \"strap\"\n",
+        "name = \"strap\"\nanchors = [\"a\", \"nasion\"]\n",
+    ));
+    assert!(
+        message.contains("strap") && message.contains("`nasion`, which is not a feature"),
+        "{message}"
+    );
+}

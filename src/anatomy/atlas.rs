@@ -264,18 +264,7 @@ impl Atlas {
                 .map(|i| (0..along).map(|j| point(m.rows[j][i])).collect())
                 .collect();
             check_grid(&grid, m.kind).map_err(bad)?;
-            let centre = match (m.kind, m.centre) {
-                (MuscleKind::Sphincter, Some(c)) if finite(&c) => Some(point(c)),
-                (MuscleKind::Sphincter, _) => {
-                    return Err(bad("a sphincter needs a finite `centre`".into()))
-                }
-                (MuscleKind::Linear, None) => None,
-                (MuscleKind::Linear, Some(_)) => {
-                    return Err(bad(
-                        "a linear muscle has no `centre`: its attachment is row 0".into(),
-                    ))
-                }
-            };
+            let centre = muscle_centre(m).map_err(bad)?;
             let canthi = muscle_canthi(m, &features, &bad)?;
             let anchors = muscle_anchors(m, &features, &bad)?;
             let twins: Vec<(String, Side, bool)> = match m.side {
@@ -364,6 +353,18 @@ fn muscle_canthi(
             ))
         }
     })
+}
+
+/// A sphincter's `centre` (required, finite); a linear muscle has none.
+fn muscle_centre(m: &RawMuscle) -> Result<Option<Point2<f64>>, String> {
+    match (m.kind, m.centre) {
+        (MuscleKind::Sphincter, Some(c)) if c.iter().all(|x| x.is_finite()) => Ok(Some(point(c))),
+        (MuscleKind::Sphincter, _) => Err("a sphincter needs a finite `centre`".into()),
+        (MuscleKind::Linear, None) => Ok(None),
+        (MuscleKind::Linear, Some(_)) => {
+            Err("a linear muscle has no `centre`: its attachment is row 0".into())
+        }
+    }
 }
 
 type Anchors = Vec<(String, Point2<f64>)>;
