@@ -40,14 +40,19 @@
 //! distance depends only on the iterates, so the choice is as deterministic as they are.
 //!
 //! **Determinism.** The per-triangle Hessians and energies fill fixed slots (in parallel) and are
-//! added in slot order; the factorisation runs on one thread. The same inputs give the same bits
-//! on any number of threads.
+//! added in slot order; each value of the Newton matrix is gathered on its own (in parallel) from
+//! its terms in slot order; the factorisation and the triangular solves run faer's kernels on the
+//! caller's rayon threads, which split each dense block's output between threads, never a sum;
+//! CG's products and dot products run on one thread. The same inputs give the same bits on any
+//! number of threads (`tests/convergence.rs` checks 1, 2 and 8).
 
 use super::hessian::{triangle_energy_j, triangle_hessian, triangle_hessian_pair, TriangleHessian};
 use super::model::{Scratch, SkinModel, SkinState, StepSummary};
-use faer::prelude::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, Par};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
@@ -124,14 +129,16 @@ pub struct AssembledSystem {
     free_vertices: Vec<u32>,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
-    /// Per triangle slot, where each entry (3a + i, 3b + k) of its Hessian adds into the
-    /// values (the upper triangle only; [`NONE`] elsewhere).
-    triangle_entries: Vec<[u32; 81]>,
-    /// Per free vertex, its diagonal 3×3 block's value positions (upper triangle; else NONE).
-    diagonal_entries: Vec<[u32; 9]>,
+    /// Per value position, where its triangle terms start in [`Self::value_sources`] (the
+    /// gather map that lets the values be summed in parallel in the serial order).
+    value_source_start: Vec<u32>,
+    /// Per value position, its triangle terms as slot·81 + entry, in slot order.
+    value_sources: Vec<u32>,
+    /// Per value position, its diagonal block's term as free vertex·9 + entry, or [`NONE`].
+    value_diagonal_source: Vec<u32>,
     /// Per free vertex, the spring stiffness matrix, N/m, row-major (formed on the first solve).
     spring_stiffness: Vec<[f64; 9]>,
-    symbolic: SymbolicLlt<usize>,
+    symbolic: SymbolicCholesky<usize>,
     /// The projected Newton matrix's values (what is factorised).
     values: Vec<f64>,
     /// The exact Newton matrix's values, on the same pattern (CG's operator).
@@ -140,7 +147,13 @@ pub struct AssembledSystem {
     /// The projected triangle Hessians where [`Hessian::Both`] forms them.
     projected_hessians: Vec<TriangleHessian>,
     energies: Vec<f64>,
-    factor: Option<Llt<usize, f64>>,
+    /// The kept numeric factor's values (the symbolic factor's layout), valid while
+    /// `factor_kept`.
+    factor_values: Vec<f64>,
+    factor_kept: bool,
+    /// Work memory of faer's factorisation and solves, sized for `scratch_threads`.
+    scratch: MemBuffer,
+    scratch_threads: usize,
     /// The free vertices' positions where the kept factorisation was made, m.
     factor_positions_m: Vec<Vector3<f64>>,
     /// How far (the largest coordinate move since the factorisation) the kept factor is trusted
@@ -240,7 +253,9 @@ impl AssembledSystem {
                 .expect("every block of the pattern was added");
             (col_ptr[c as usize] + at) as u32
         };
-        let triangle_entries = model
+        // Per triangle, where each entry (3a + i, 3b + k) of its Hessian adds into the values
+        // (the upper triangle only; NONE elsewhere); per free vertex, its diagonal block's.
+        let triangle_entries: Vec<[u32; 81]> = model
             .triangle_vertices
             .iter()
             .map(|tri| {
@@ -265,7 +280,7 @@ impl AssembledSystem {
                 entries
             })
             .collect();
-        let diagonal_entries = free_vertices
+        let diagonal_entries: Vec<[u32; 9]> = free_vertices
             .iter()
             .map(|&v| {
                 let d = dof_of_vertex[v as usize];
@@ -278,19 +293,32 @@ impl AssembledSystem {
                 entries
             })
             .collect();
-        let symbolic = SymbolicLlt::try_new(
+        let symbolic = factorize_symbolic_cholesky(
             SymbolicSparseColMatRef::new_checked(dofs, dofs, &col_ptr, None, &row_idx),
             faer::Side::Upper,
+            Default::default(),
+            Default::default(),
         )
         .map_err(|e| AssembledError::Symbolic(format!("{e:?}")))?;
         let nonzeros = row_idx.len();
+        let (value_source_start, value_sources) = gather_map(&triangle_entries, nonzeros);
+        let mut value_diagonal_source = vec![NONE; nonzeros];
+        for (k, entries) in diagonal_entries.iter().enumerate() {
+            for (e, &at) in entries.iter().enumerate() {
+                if at != NONE {
+                    value_diagonal_source[at as usize] = (9 * k + e) as u32;
+                }
+            }
+        }
+        let factor_values = vec![0.0; symbolic.len_val()];
         Ok(AssembledSystem {
             dof_of_vertex,
             free_vertices,
             col_ptr,
             row_idx,
-            triangle_entries,
-            diagonal_entries,
+            value_source_start,
+            value_sources,
+            value_diagonal_source,
             spring_stiffness: Vec::new(),
             symbolic,
             values: vec![0.0; nonzeros],
@@ -298,7 +326,10 @@ impl AssembledSystem {
             hessians: vec![TriangleHessian::zeros(); model.triangle_vertices.len()],
             projected_hessians: Vec::new(),
             energies: vec![0.0; model.triangle_vertices.len()],
-            factor: None,
+            factor_values,
+            factor_kept: false,
+            scratch: MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
+            scratch_threads: 0,
             factor_positions_m: Vec::new(),
             trusted_distance_m: f64::INFINITY,
             rhs: vec![0.0; dofs],
@@ -413,24 +444,38 @@ impl AssembledSystem {
                 self.hessians.iter_mut().enumerate().for_each(hessian);
             }
         }
-        let gather = |values: &mut [f64], hessians: &[TriangleHessian]| {
-            values.iter_mut().for_each(|v| *v = 0.0);
-            for (k, &v) in self.free_vertices.iter().enumerate() {
-                let mass = model.lumped_mass_kg[v as usize] * mass_scale;
-                for (e, &at) in self.diagonal_entries[k].iter().enumerate() {
-                    if at != NONE {
-                        let diagonal = if e % 4 == 0 { mass } else { 0.0 };
-                        values[at as usize] += self.spring_stiffness[k][e] + diagonal;
-                    }
-                }
+        // Each value is its diagonal block's term (springs and masses) and then its triangles'
+        // terms in slot order, the same sum on any number of threads.
+        let value_at = |at: usize, hessians: &[TriangleHessian]| {
+            let mut value = 0.0;
+            let diagonal_source = self.value_diagonal_source[at];
+            if diagonal_source != NONE {
+                let (k, e) = (diagonal_source as usize / 9, diagonal_source as usize % 9);
+                let mass = if e % 4 == 0 {
+                    model.lumped_mass_kg[self.free_vertices[k] as usize] * mass_scale
+                } else {
+                    0.0
+                };
+                value += self.spring_stiffness[k][e] + mass;
             }
-            for (h, entries) in hessians.iter().zip(&self.triangle_entries) {
-                // Each entry above the global diagonal comes from one element entry (its mirror
-                // maps below the diagonal, to NONE).
-                for (e, &at) in entries.iter().enumerate() {
-                    if at != NONE {
-                        values[at as usize] += h[(e / 9, e % 9)];
-                    }
+            let sources =
+                self.value_source_start[at] as usize..self.value_source_start[at + 1] as usize;
+            for &source in &self.value_sources[sources] {
+                let (slot, e) = (source as usize / 81, source as usize % 81);
+                value += hessians[slot][(e / 9, e % 9)];
+            }
+            value
+        };
+        let gather = |values: &mut [f64], hessians: &[TriangleHessian]| {
+            if parallel {
+                values
+                    .par_iter_mut()
+                    .with_min_len(8 * CHUNK)
+                    .enumerate()
+                    .for_each(|(at, v)| *v = value_at(at, hessians));
+            } else {
+                for (at, v) in values.iter_mut().enumerate() {
+                    *v = value_at(at, hessians);
                 }
             }
         };
@@ -458,19 +503,7 @@ impl AssembledSystem {
                     self.values[self.col_ptr[c + 1] - 1] += shift;
                 }
             }
-            let symbolic = SymbolicSparseColMatRef::new_checked(
-                dofs,
-                dofs,
-                &self.col_ptr,
-                None,
-                &self.row_idx,
-            );
-            let matrix = SparseColMatRef::new(symbolic, &self.values);
-            self.counts.factorizations += 1;
-            if let Ok(factor) =
-                Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, faer::Side::Upper)
-            {
-                self.factor = Some(factor);
+            if self.factorize_values(false) {
                 return Ok(());
             }
             shift = if shift == 0.0 {
@@ -484,21 +517,78 @@ impl AssembledSystem {
 
     /// Factorises the exact Newton matrix; false where it is not positive definite (counted).
     fn factorize_exact(&mut self) -> bool {
+        let factorized = self.factorize_values(true);
+        if !factorized {
+            self.counts.indefinite_factorizations += 1;
+        }
+        factorized
+    }
+
+    /// The numeric factorisation of the exact or the projected values into the kept factor;
+    /// false (and no factor kept) where the matrix is not positive definite. faer runs on the
+    /// caller's rayon threads: its parallel kernels split each dense block's output, never a
+    /// sum, so the factor has the same bits on any number of threads.
+    fn factorize_values(&mut self, exact: bool) -> bool {
         let dofs = self.rhs.len();
+        let par = self.prepare_scratch();
         let symbolic =
             SymbolicSparseColMatRef::new_checked(dofs, dofs, &self.col_ptr, None, &self.row_idx);
-        let matrix = SparseColMatRef::new(symbolic, &self.exact_values);
+        let values = if exact {
+            &self.exact_values
+        } else {
+            &self.values
+        };
+        let matrix = SparseColMatRef::new(symbolic, values);
         self.counts.factorizations += 1;
-        match Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, faer::Side::Upper) {
-            Ok(factor) => {
-                self.factor = Some(factor);
-                true
-            }
-            Err(_) => {
-                self.counts.indefinite_factorizations += 1;
-                false
-            }
+        self.factor_kept = self
+            .symbolic
+            .factorize_numeric_llt(
+                &mut self.factor_values,
+                matrix,
+                faer::Side::Upper,
+                LltRegularization::default(),
+                par,
+                MemStack::new(&mut self.scratch),
+                Default::default(),
+            )
+            .is_ok();
+        self.factor_kept
+    }
+
+    /// The parallelism faer runs with (the caller's rayon threads), with the work memory sized
+    /// for it.
+    fn prepare_scratch(&mut self) -> Par {
+        let threads = rayon::current_num_threads();
+        let par = if threads > 1 {
+            Par::rayon(threads)
+        } else {
+            Par::Seq
+        };
+        if threads != self.scratch_threads {
+            let needed = self
+                .symbolic
+                .factorize_numeric_llt_scratch::<f64>(par, Default::default())
+                .or(self.symbolic.solve_in_place_scratch::<f64>(1, par));
+            self.scratch = MemBuffer::new(needed);
+            self.scratch_threads = threads;
         }
+        par
+    }
+
+    /// `values` ← L⁻ᵀ·L⁻¹·`values` with the kept factor (nothing without one), counted.
+    fn solve_with_factor(&mut self, values: &mut [f64]) {
+        if self.factor_kept {
+            let par = self.prepare_scratch();
+            let dofs = values.len();
+            LltRef::<usize, f64>::new(&self.symbolic, &self.factor_values)
+                .solve_in_place_with_conj(
+                    Conj::No,
+                    faer::MatMut::from_column_major_slice_mut(values, dofs, 1),
+                    par,
+                    MemStack::new(&mut self.scratch),
+                );
+        }
+        self.counts.linear_solves += 1;
     }
 
     /// Minimises Φ from `positions` (updated in place); returns the summary at the result.
@@ -716,14 +806,7 @@ impl AssembledSystem {
     /// The kept factorisation applied to `residual`, into `out` (a triangular solve pair).
     fn precondition_into(&mut self, residual: &[f64], out: &mut [f64]) {
         out.copy_from_slice(residual);
-        if let Some(factor) = &self.factor {
-            factor.solve_in_place(faer::MatMut::from_column_major_slice_mut(
-                out,
-                residual.len(),
-                1,
-            ));
-        }
-        self.counts.linear_solves += 1;
+        self.solve_with_factor(out);
     }
 
     /// H⁻¹·`rhs` for the exact H by conjugate gradients preconditioned with the kept
@@ -731,7 +814,7 @@ impl AssembledSystem {
     /// [`PCG_MAX_ITERATIONS`]. Where H is not positive definite CG stops at the first direction
     /// of non-positive curvature (Steihaug's rule) with the iterate it has, a descent direction.
     fn preconditioned_solve(&mut self, rhs: &[f64]) -> Cg {
-        if self.factor.is_none() {
+        if !self.factor_kept {
             return Cg::Failed;
         }
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
@@ -777,12 +860,7 @@ impl AssembledSystem {
     fn solve_rhs(&mut self) -> Vec<f64> {
         let dofs = self.rhs.len();
         let mut step = std::mem::take(&mut self.rhs);
-        if let Some(factor) = &self.factor {
-            factor.solve_in_place(faer::MatMut::from_column_major_slice_mut(
-                &mut step, dofs, 1,
-            ));
-        }
-        self.counts.linear_solves += 1;
+        self.solve_with_factor(&mut step);
         self.rhs = vec![0.0; dofs];
         step
     }
@@ -797,7 +875,7 @@ impl AssembledSystem {
 
     /// Forgets the kept factorisation (the next solve factorises afresh).
     pub fn forget_factorization(&mut self) {
-        self.factor = None;
+        self.factor_kept = false;
         self.factor_positions_m.clear();
         self.trusted_distance_m = f64::INFINITY;
     }
@@ -805,7 +883,7 @@ impl AssembledSystem {
     /// The largest move of a free vertex coordinate from where the kept factorisation was made,
     /// m (infinite without one).
     fn distance_from_factor_m(&self, positions: &[Vector3<f64>]) -> f64 {
-        if self.factor.is_none() || self.factor_positions_m.is_empty() {
+        if !self.factor_kept || self.factor_positions_m.is_empty() {
             return f64::INFINITY;
         }
         self.free_vertices
@@ -853,6 +931,31 @@ impl AssembledSystem {
 /// parallel (as for the forces).
 const CHUNK: usize = 1024;
 const PARALLEL_FROM: usize = 8192;
+
+/// Per value position, its triangles' terms (slot·81 + entry) in slot order, as start offsets
+/// and a flat list: the map by which each value is summed on its own.
+fn gather_map(triangle_entries: &[[u32; 81]], nonzeros: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; nonzeros + 1];
+    for entries in triangle_entries {
+        for &at in entries.iter().filter(|&&at| at != NONE) {
+            start[at as usize + 1] += 1;
+        }
+    }
+    for at in 0..nonzeros {
+        start[at + 1] += start[at];
+    }
+    let mut next = start.clone();
+    let mut sources = vec![0u32; start[nonzeros] as usize];
+    for (slot, entries) in triangle_entries.iter().enumerate() {
+        for (e, &at) in entries.iter().enumerate() {
+            if at != NONE {
+                sources[next[at as usize] as usize] = (81 * slot + e) as u32;
+                next[at as usize] += 1;
+            }
+        }
+    }
+    (start, sources)
+}
 
 /// Copies `positions` into `out` and returns it.
 fn positions_copy<'a>(
