@@ -59,7 +59,7 @@ pub struct Choice {
 }
 
 /// The candidates, cheapest first: equilibrium at each frame, the assembled backward Euler at
-/// 20, 10, 5 and 2 ms, then the explicit step at mass-scaling floors from 1 ms down to 25 µs;
+/// 100, 50, 20, 10, 5 and 2 ms, then the explicit step at mass-scaling floors from 1 ms down to 25 µs;
 /// all with lumped masses, the reference's (the paper's masses alone move the answer 10–18 µm
 /// from it, so with them no rung meets a tolerance below that).
 pub fn ladder(base: &SimulationSettings) -> Vec<SimulationSettings> {
@@ -72,7 +72,7 @@ pub fn ladder(base: &SimulationSettings) -> Vec<SimulationSettings> {
     let mut rungs = vec![lumped(Integrator::QuasiStatic {
         tolerance_m: NEWTON_TOLERANCE_M,
     })];
-    for step_s in [20e-3, 10e-3, 5e-3, 2e-3] {
+    for step_s in [100e-3, 50e-3, 20e-3, 10e-3, 5e-3, 2e-3] {
         rungs.push(lumped(Integrator::Assembled {
             step_s,
             tolerance_m: NEWTON_TOLERANCE_M,

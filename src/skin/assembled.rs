@@ -41,10 +41,10 @@
 //!
 //! **Determinism.** The per-triangle Hessians and energies fill fixed slots (in parallel) and are
 //! added in slot order; each value of the Newton matrix is gathered on its own (in parallel) from
-//! its terms in slot order; the factorisation and the triangular solves run faer's kernels on the
-//! caller's rayon threads, which split each dense block's output between threads, never a sum;
-//! CG's products and dot products run on one thread. The same inputs give the same bits on any
-//! number of threads (`tests/convergence.rs` checks 1, 2 and 8).
+//! its terms in slot order; the factorisation, the triangular solves and CG run on one thread
+//! (faer's parallel kernels, tried, cost more than they saved at this size on a shared machine:
+//! docs/accuracy-study.md). The same inputs give the same bits on any number of threads
+//! (`tests/convergence.rs` checks 1, 2 and 8).
 
 use super::hessian::{triangle_energy_j, triangle_hessian, triangle_hessian_pair, TriangleHessian};
 use super::model::{Scratch, SkinModel, SkinState, StepSummary};
@@ -151,9 +151,9 @@ pub struct AssembledSystem {
     /// `factor_kept`.
     factor_values: Vec<f64>,
     factor_kept: bool,
-    /// Work memory of faer's factorisation and solves, sized for `scratch_threads`.
+    /// Work memory of faer's factorisation and solves (sized once `scratch_sized`).
     scratch: MemBuffer,
-    scratch_threads: usize,
+    scratch_sized: bool,
     /// The free vertices' positions where the kept factorisation was made, m.
     factor_positions_m: Vec<Vector3<f64>>,
     /// How far (the largest coordinate move since the factorisation) the kept factor is trusted
@@ -329,7 +329,7 @@ impl AssembledSystem {
             factor_values,
             factor_kept: false,
             scratch: MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
-            scratch_threads: 0,
+            scratch_sized: false,
             factor_positions_m: Vec::new(),
             trusted_distance_m: f64::INFINITY,
             rhs: vec![0.0; dofs],
@@ -525,9 +525,8 @@ impl AssembledSystem {
     }
 
     /// The numeric factorisation of the exact or the projected values into the kept factor;
-    /// false (and no factor kept) where the matrix is not positive definite. faer runs on the
-    /// caller's rayon threads: its parallel kernels split each dense block's output, never a
-    /// sum, so the factor has the same bits on any number of threads.
+    /// false (and no factor kept) where the matrix is not positive definite. The factor's
+    /// values and work memory are kept between factorisations (no allocation per refresh).
     fn factorize_values(&mut self, exact: bool) -> bool {
         let dofs = self.rhs.len();
         let par = self.prepare_scratch();
@@ -555,22 +554,16 @@ impl AssembledSystem {
         self.factor_kept
     }
 
-    /// The parallelism faer runs with (the caller's rayon threads), with the work memory sized
-    /// for it.
+    /// The parallelism faer runs with (one thread), with the work memory sized for it.
     fn prepare_scratch(&mut self) -> Par {
-        let threads = rayon::current_num_threads();
-        let par = if threads > 1 {
-            Par::rayon(threads)
-        } else {
-            Par::Seq
-        };
-        if threads != self.scratch_threads {
+        let par = Par::Seq;
+        if !self.scratch_sized {
             let needed = self
                 .symbolic
                 .factorize_numeric_llt_scratch::<f64>(par, Default::default())
                 .or(self.symbolic.solve_in_place_scratch::<f64>(1, par));
             self.scratch = MemBuffer::new(needed);
-            self.scratch_threads = threads;
+            self.scratch_sized = true;
         }
         par
     }
