@@ -57,7 +57,7 @@ impl StageId {
             StageId::Expressions => 8,
             StageId::Plasticity => 7,
             StageId::Sagging => 2,
-            StageId::Render => 6,
+            StageId::Render => 7,
         }
     }
 

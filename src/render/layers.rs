@@ -243,13 +243,15 @@ pub fn compose_albedo(
         }
         let face = skin.face_weight[k] as f64;
         if layers.age_tone && strength > 0.0 {
-            // Sallower and a little greyer everywhere, more so on the sun-exposed face.
+            // Older skin is a little darker, yellower and less red (its dermal vessels thin
+            // out), and less even: greyer toward its luminance, blue and red lowered against
+            // green, more so on the sun-exposed face (see `pigment`).
             let exposure = strength * (0.5 + 0.5 * face);
             let luminance = 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
             for v in &mut c {
-                *v += 0.2 * exposure * (luminance - *v);
+                *v += 0.15 * exposure * (luminance - *v);
             }
-            pigment::darken_toward(&mut c, [0.97, 0.93, 0.84], exposure);
+            pigment::darken_toward(&mut c, pigment::AGED_TONE_TINT, exposure);
             if let Some(p) = skin.positions_m[k] {
                 let blotch = pigment::mottle(p) * strength * face;
                 pigment::darken_toward(&mut c, pigment::MOTTLE_TINT, 0.7 * blotch);
@@ -258,7 +260,7 @@ pub fn compose_albedo(
                 pigment::darken_toward(
                     &mut c,
                     pigment::REDNESS_TINT,
-                    flush * (0.45 + 0.8 * threads),
+                    flush * (0.12 + 0.8 * threads),
                 );
             }
         }

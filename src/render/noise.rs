@@ -48,3 +48,25 @@ pub fn normal_deviate(u1: f64, u2: f64) -> f64 {
     let u1 = u1.max(1e-12);
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
+
+/// Three independent smooth value noises in [0, 1) over space at once, lattice cells `cell_m`
+/// metres across: each corner's one hash gives the three components (21 bits each), so the
+/// vector costs what one [`value_noise3`] does.
+pub fn value_noise3_vector(p: Point3<f64>, cell_m: f64, seed: u64) -> [f64; 3] {
+    let q = p.coords / cell_m;
+    let base = q.map(f64::floor);
+    let f = q - base;
+    let smooth = f.map(|t| t * t * (3.0 - 2.0 * t));
+    let (ix, iy, iz) = (base.x as i64, base.y as i64, base.z as i64);
+    let corner = |dx: i64, dy: i64, dz: i64| {
+        let bits = hash3_bits(ix + dx, iy + dy, iz + dz, seed);
+        let field = |shift: u32| ((bits >> shift) & 0x1F_FFFF) as f64 / 2_097_152.0;
+        [field(0), field(21), field(42)]
+    };
+    let lerp = |a: [f64; 3], b: [f64; 3], t: f64| std::array::from_fn(|k| a[k] + (b[k] - a[k]) * t);
+    let x00 = lerp(corner(0, 0, 0), corner(1, 0, 0), smooth.x);
+    let x10 = lerp(corner(0, 1, 0), corner(1, 1, 0), smooth.x);
+    let x01 = lerp(corner(0, 0, 1), corner(1, 0, 1), smooth.x);
+    let x11 = lerp(corner(0, 1, 1), corner(1, 1, 1), smooth.x);
+    lerp(lerp(x00, x10, smooth.y), lerp(x01, x11, smooth.y), smooth.z)
+}

@@ -32,7 +32,7 @@
 //! Everything is a pure function of lattice hashes ([`super::noise`]): deterministic.
 
 use super::layers::{for_each_texel, Layer};
-use super::noise::{hash3, normal_deviate, smoothstep, value_noise3};
+use super::noise::{hash3, normal_deviate, smoothstep, value_noise3, value_noise3_vector};
 use crate::mesh::FaceMesh;
 use nalgebra::{Point2, Point3, Vector3};
 
@@ -130,7 +130,21 @@ pub struct FaceRegion {
     /// The nose tip's height above the centre (along `up`), m.
     nose_up_m: f64,
     nose_m: Point3<f64>,
+    /// Skin the sun reaches little: under each brow (the upper lids) and the lips.
+    sheltered: [Option<Shelter>; 3],
 }
+
+/// An oval of the face (in its lateral and up directions, about `centre_m`) the sun reaches
+/// little: fully sheltered within 60 % of its half-axes, open again beyond them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Shelter {
+    centre_m: Point3<f64>,
+    half_lateral_m: f64,
+    half_up_m: f64,
+}
+
+/// How much of the sun a sheltered oval takes away at its middle.
+const SHELTERED_SHARE: f64 = 0.85;
 
 /// How far above the forehead feature point (MediaPipe's landmark 10, at the hairline) the face
 /// still counts as face, m.
@@ -161,6 +175,11 @@ impl FaceRegion {
             bottom_m: (chin - centre_m).dot(&up),
             nose_up_m: (nose - centre_m).dot(&up),
             nose_m: nose,
+            sheltered: [
+                Shelter::under_brow(&get, "right", up),
+                Shelter::under_brow(&get, "left", up),
+                Shelter::lips(&get, up),
+            ],
         })
     }
 
@@ -179,12 +198,21 @@ impl FaceRegion {
         (1.0 - smoothstep(0.85, 1.0, r)) * smoothstep(-0.005, 0.015, z)
     }
 
-    /// How exposed to the sun the face is at `p`, 0.35 to 1: fully from the cheekbones up
-    /// (forehead, temples, cheeks), less toward the chin, which the brow and nose do not shade
-    /// but which faces down, away from the sky.
+    /// How exposed to the sun the face is at `p`, 0.05 to 1: fully from the cheekbones up
+    /// (forehead, temples, cheeks, nose), less toward the chin, which the brow and nose do not
+    /// shade but which faces down, away from the sky (down to 35 %), and little under the brows
+    /// (the upper lids, in the brow's shade) and on the lips (15 % at their middle), where
+    /// solar lentigines are rare.
     pub fn sun_exposure(&self, p: Point3<f64>) -> f64 {
         let y = (p - self.centre_m).dot(&self.up) / (-self.bottom_m).max(1e-6);
-        0.35 + 0.65 * smoothstep(-0.6, -0.1, y)
+        let open = 0.35 + 0.65 * smoothstep(-0.6, -0.1, y);
+        let shade = self
+            .sheltered
+            .iter()
+            .flatten()
+            .map(|s| s.cover(p, self.lateral, self.up))
+            .fold(0.0, f64::max);
+        open * (1.0 - SHELTERED_SHARE * shade)
     }
 
     /// Where the face flushes with age (diffuse redness and telangiectasia): the cheeks, beside
@@ -202,30 +230,93 @@ impl FaceRegion {
     }
 }
 
+impl Shelter {
+    /// The upper lid on `side` ("right" or "left"): between the eye and the middle of the brow,
+    /// as wide as the eye and a little more; `None` without those feature points.
+    fn under_brow(
+        get: &impl Fn(&str) -> Option<Point3<f64>>,
+        side: &str,
+        up: Vector3<f64>,
+    ) -> Option<Shelter> {
+        let inner = get(&format!("{side}_eye_inner"))?;
+        let outer = get(&format!("{side}_eye_outer"))?;
+        let brow = get(&format!("{side}_brow_middle"))?;
+        let eye = Point3::from((inner.coords + outer.coords) / 2.0);
+        let rise_m = (brow - eye).dot(&up).abs();
+        Some(Shelter {
+            centre_m: eye + (brow - eye) * 0.5,
+            half_lateral_m: 0.7 * (outer - inner).norm(),
+            half_up_m: 0.75 * rise_m.max(5e-3),
+        })
+    }
+
+    /// The lips: between the mouth corners, from the upper lip's feature point to the lower
+    /// one's and a little beyond.
+    fn lips(get: &impl Fn(&str) -> Option<Point3<f64>>, up: Vector3<f64>) -> Option<Shelter> {
+        let (right, left) = (get("right_mouth_corner")?, get("left_mouth_corner")?);
+        let (upper, lower) = (get("upper_lip")?, get("lower_lip")?);
+        Some(Shelter {
+            centre_m: Point3::from((upper.coords + lower.coords) / 2.0),
+            half_lateral_m: 0.6 * (left - right).norm(),
+            half_up_m: (1.2 * (upper - lower).dot(&up).abs()).max(6e-3),
+        })
+    }
+
+    /// 1 within 60 % of the oval's half-axes, 0 beyond them, smooth between (in the face's
+    /// lateral and up directions; depth ignored, the oval being a patch of the skin).
+    fn cover(&self, p: Point3<f64>, lateral: Vector3<f64>, up: Vector3<f64>) -> f64 {
+        let d = p - self.centre_m;
+        let x = d.dot(&lateral) / self.half_lateral_m;
+        let y = d.dot(&up) / self.half_up_m;
+        1.0 - smoothstep(0.6, 1.0, (x * x + y * y).sqrt())
+    }
+}
+
 /// UV cells per side holding one lentigo candidate each.
 pub const LENTIGO_CELLS: usize = 96;
-/// Median lentigo diameter, m.
-pub const LENTIGO_MEDIAN_DIAMETER_M: f64 = 3.2e-3;
+/// How many cells around its own a texel looks for spots (a spot may reach this far).
+const LENTIGO_SEARCH_CELLS: i64 = 2;
+/// Median lentigo diameter (of a round spot of the same area), m.
+pub const LENTIGO_MEDIAN_DIAMETER_M: f64 = 3.5e-3;
+/// The range of lentigo diameters drawn, m (solar lentigines: 1 mm to beyond a centimetre; the
+/// smallest drawn a little above 1 mm, its ragged outline covering less than its disc).
+const LENTIGO_DIAMETER_RANGE_M: (f64, f64) = (1.5e-3, 14e-3);
 /// Lentigines per square metre of fully exposed skin at 80.
 const LENTIGO_DENSITY_AT_80_PER_M2: f64 = 2500.0;
+/// Lobes a spot is the union of (its main body and the buds that make its outline irregular).
+const LENTIGO_LOBES: usize = 4;
 
 /// One solar lentigo.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lentigo {
     pub centre_m: Point3<f64>,
-    /// The radius of a round spot of the same area, m.
+    /// Its size: about the radius of a round spot of the same area, m.
     pub radius_m: f64,
     /// Its darkness, 0 to 1, at this age.
     pub opacity: f64,
     /// The direction it is drawn out along (unit; its part along the skin shows) and how far,
     /// the ratio of its long axis to its short, ≥ 1.
     pub elongation: (Vector3<f64>, f64),
+    /// The lobes beside the main body: each one's offset from the centre (m) and radius (m).
+    lobes: [(Vector3<f64>, f64); LENTIGO_LOBES - 1],
     seed: u64,
 }
 
 /// How far lentigines have developed at `age_years`: 0 up to 35, 1 at 80.
 fn lentigo_onset(age_years: f64) -> f64 {
     ((age_years - 35.0) / 45.0).clamp(0.0, 1.0)
+}
+
+/// A unit vector from four hashes of cell (ix, iy) starting at `salt`.
+fn hashed_direction(ix: i64, iy: i64, salt: u64) -> Vector3<f64> {
+    let h = |k: u64| hash3(ix, iy, 0, salt + k);
+    Vector3::new(
+        normal_deviate(h(0), h(1)),
+        normal_deviate(h(2), h(3)),
+        normal_deviate(h(4), h(5)),
+    )
+    .try_normalize(1e-9)
+    .unwrap_or_else(Vector3::x)
 }
 
 /// The lentigines at `age_years`, one optional per UV cell (row-major, cell row 0 at v = 0).
@@ -259,25 +350,34 @@ pub fn lentigines(skin: &SkinMap, age_years: f64) -> Vec<Option<Lentigo>> {
                 continue;
             }
             let z = normal_deviate(hash3(ix, iy, 0, 24), hash3(ix, iy, 0, 25));
-            let diameter_m = (LENTIGO_MEDIAN_DIAMETER_M * (0.45 * z).exp()).clamp(1.2e-3, 9e-3);
-            let ratio = 1.0 + 1.2 * hash3(ix, iy, 0, 27);
-            let axis = Vector3::new(
-                normal_deviate(hash3(ix, iy, 0, 28), hash3(ix, iy, 0, 29)),
-                normal_deviate(hash3(ix, iy, 0, 31), hash3(ix, iy, 0, 32)),
-                normal_deviate(hash3(ix, iy, 0, 33), hash3(ix, iy, 0, 34)),
-            )
-            .try_normalize(1e-9)
-            .unwrap_or_else(Vector3::x);
-            // A neighbouring cell's texels must see all of it: its farthest reach (long axis,
-            // roughened outline, soft rim) at most 95 % of a cell.
-            let reach = ratio.sqrt() * LENTIGO_REACH;
-            let radius_m = (0.5 * diameter_m).min(0.95 * cell_m / reach);
-            let opacity = (0.45 + 0.4 * hash3(ix, iy, 0, 26)) * (0.55 + 0.45 * onset);
+            let (smallest, largest) = LENTIGO_DIAMETER_RANGE_M;
+            let diameter_m =
+                (LENTIGO_MEDIAN_DIAMETER_M * (0.55 * z).exp()).clamp(smallest, largest);
+            let ratio = 1.0 + 0.9 * hash3(ix, iy, 0, 27);
+            // The texels of the cells around must see all of it: its farthest reach at most
+            // 95 % of the cells searched beyond its own.
+            let limit =
+                0.95 * LENTIGO_SEARCH_CELLS as f64 * cell_m / (ratio.sqrt() * LENTIGO_REACH);
+            let radius_m = (0.5 * diameter_m).min(limit);
+            // Buds round the main body, 0.35–0.6 of its radius across, centred 0.45–0.75 of it
+            // out: the union's outline is lobed, as a lentigo's "moth-eaten" border is.
+            let lobes = std::array::from_fn(|j| {
+                let salt = 100 + 10 * j as u64;
+                let reach = 0.45 + 0.3 * hash3(ix, iy, 0, salt + 7);
+                let size = 0.35 + 0.25 * hash3(ix, iy, 0, salt + 8);
+                (
+                    hashed_direction(ix, iy, salt) * (reach * radius_m),
+                    size * radius_m,
+                )
+            });
+            // Spots differ from each other: some pale tan, some dark brown.
+            let opacity = (0.3 + 0.6 * hash3(ix, iy, 0, 26)) * (0.55 + 0.45 * onset);
             out[cy * cells + cx] = Some(Lentigo {
                 centre_m,
                 radius_m,
                 opacity,
-                elongation: (axis, ratio),
+                elongation: (hashed_direction(ix, iy, 28), ratio),
+                lobes,
                 seed: 30 + (cy * cells + cx) as u64,
             });
         }
@@ -285,40 +385,51 @@ pub fn lentigines(skin: &SkinMap, age_years: f64) -> Vec<Option<Lentigo>> {
     out
 }
 
-/// The farthest a spot's outline reaches, in radii of its drawn-out shape (the roughening's
-/// +40 % and the soft rim's 10 %).
-const LENTIGO_REACH: f64 = 1.4 * 1.1;
+/// The farthest a spot's outline reaches from its centre, in radii of its drawn-out main body:
+/// a bud's offset and radius (0.75 + 0.6), stretched by the border's roughening (+30 %) and
+/// the domain warp (0.3), plus the soft rim's 10 %.
+const LENTIGO_REACH: f64 = (0.75 + 0.6) * 1.3 + 0.3 + 0.1;
 
 /// How much of spot `spot` covers the skin at `p`: 1 inside, 0 outside, over a soft rim of
-/// 30 % of its radius, around an outline drawn out along its axis (same area) and roughened by
-/// two octaves of noise (±40 %, at the spot's size and at 40 % of it), so spots are irregular
-/// blotches rather than disks.
+/// 35 % of its radius. The spot is the union of its main body (drawn out along its axis, same
+/// area) and its buds; the point is first displaced by smooth noise at 60 % of the radius (up to
+/// 0.3 radii: the outline winds), and the outline is roughened by noise at 20 % of the radius
+/// (±30 %: a ragged, moth-eaten border), so spots are irregular blotches rather than disks.
 pub fn lentigo_shape(spot: &Lentigo, p: Point3<f64>) -> f64 {
+    let r = spot.radius_m;
     let delta = p - spot.centre_m;
+    if delta.norm() > LENTIGO_REACH * r * spot.elongation.1.sqrt() {
+        return 0.0;
+    }
+    let warp = value_noise3_vector(p, 0.6 * r, spot.seed + 3);
+    let delta = delta + Vector3::from(warp.map(|w| 0.6 * r * (w - 0.5)));
     let (axis, ratio) = spot.elongation;
     let along = delta.dot(&axis);
     let across2 = (delta.norm_squared() - along * along).max(0.0);
     // Semi-axes r·√ratio along, r/√ratio across: the area of the round spot.
-    let d = (across2 * ratio + along * along / ratio).sqrt();
-    if d > LENTIGO_REACH * spot.radius_m {
-        return 0.0;
-    }
-    let r = spot.radius_m;
-    let noise =
-        0.55 * value_noise3(p, r, spot.seed) + 0.45 * value_noise3(p, 0.4 * r, spot.seed + 7919);
-    let rough = 0.6 + 0.8 * noise;
-    let r = r * rough;
-    1.0 - smoothstep(0.8 * r, 1.1 * r, d)
+    let body = (across2 * ratio + along * along / ratio).sqrt() / r;
+    let nearest = spot
+        .lobes
+        .iter()
+        .map(|(offset, radius)| (delta - offset).norm() / radius)
+        .fold(body, f64::min);
+    let border = 0.7 + 0.6 * value_noise3(p, 0.2 * r, spot.seed + 7919);
+    1.0 - smoothstep(0.75 * border, 1.1 * border, nearest)
 }
 
-/// The spot's darkness at `p` where it covers the skin: uneven inside (±25 % of its opacity).
+/// The spot's darkness at `p` where it covers the skin: mottled inside, 0.5 to 1.3 times its
+/// opacity (two octaves of noise at 45 % and 15 % of its radius), as a lentigo's pigment is
+/// uneven.
 fn lentigo_darkness(spot: &Lentigo, p: Point3<f64>) -> f64 {
     let cover = lentigo_shape(spot, p);
     if cover <= 0.0 {
         return 0.0;
     }
-    let inside = 0.75 + 0.5 * value_noise3(p, 0.5 * spot.radius_m, spot.seed + 104_729);
-    spot.opacity * inside.min(1.0 / spot.opacity.max(1e-9)) * cover
+    let r = spot.radius_m;
+    let mottle = 0.6 * value_noise3(p, 0.45 * r, spot.seed + 104_729)
+        + 0.4 * value_noise3(p, 0.15 * r, spot.seed + 15_485_863);
+    let inside = 0.5 + 0.8 * smoothstep(0.25, 0.75, mottle);
+    (spot.opacity * inside).min(1.0) * cover
 }
 
 /// Per texel, the darkness the lentigines give it (coverage × opacity, the darkest spot's).
@@ -342,6 +453,7 @@ fn lentigo_field(
         return Layer::filled(r, 0.0f32);
     }
     let cells = LENTIGO_CELLS as i64;
+    let around = -LENTIGO_SEARCH_CELLS..=LENTIGO_SEARCH_CELLS;
     Layer::par_from_fn(r, |x, y| {
         let k = y * r + x;
         let Some(p) = skin.positions_m[k] else {
@@ -353,8 +465,8 @@ fn lentigo_field(
             (uv.y * cells as f64).floor() as i64,
         );
         let mut best = 0.0f64;
-        for dy in -1..=1 {
-            for dx in -1..=1 {
+        for dy in around.clone() {
+            for dx in around.clone() {
                 let (nx, ny) = (cx + dx, cy + dy);
                 if !(0..cells).contains(&nx) || !(0..cells).contains(&ny) {
                     continue;
@@ -390,6 +502,9 @@ pub fn darken_toward(c: &mut [f64; 3], tint: [f64; 3], amount: f64) {
     }
 }
 
+/// The aged tone relative to young skin at full age and exposure (linear RGB factors): a
+/// little darker, red and blue lowered against green, so yellower and less red.
+pub const AGED_TONE_TINT: [f64; 3] = [0.90, 0.94, 0.82];
 /// Lentigo brown relative to the skin it lies on (linear RGB factors).
 pub const LENTIGO_TINT: [f64; 3] = [0.66, 0.50, 0.38];
 /// Redness relative to the skin (diffuse flush and telangiectasia).
