@@ -9,8 +9,13 @@ message that has a schema (the views; the canonical topics have none) it checks:
   message of every foxglove/ file it holds: field names, numbers, labels, types);
 - the message decodes, with no field the published schema lacks (at any depth);
 - what it holds is whole: per-vertex colours match the points, indices stay inside them, every
-  timestamp equals the message's log time, an image is a PNG.
+  timestamp equals the message's log time, an image is a whole PNG (its IHDR read) or a whole
+  JPEG (baseline or progressive: its markers walked from SOI to EOI, its size read from the
+  frame header) of the format it names. (No pixel decoder here: Python has no PIL; skinage's
+  `inspect --verify` decodes every picture and check_mcap.py compares the sizes read here with
+  those the render output lists.)
 """
+import struct
 import sys
 
 from google.protobuf import descriptor_pb2
@@ -21,6 +26,63 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 PUBLISHED = {"foxglove.SceneUpdate": SceneUpdate, "foxglove.CompressedImage": CompressedImage}
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+# Start-of-frame markers (baseline, extended, progressive, lossless; Huffman or arithmetic).
+JPEG_FRAME_MARKERS = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
+
+
+def png_size(data):
+    """(width, height) from a PNG's IHDR, or a problem."""
+    if not data.startswith(PNG_MAGIC) or data[12:16] != b"IHDR" or len(data) < 24:
+        return "no PNG (no signature and IHDR)"
+    if not data.endswith(b"IEND\xaeB`\x82"):
+        return "a PNG cut short (no IEND)"
+    return struct.unpack(">II", data[16:24])
+
+
+def jpeg_size(data):
+    """(width, height) from a JPEG's frame header, every marker segment walked from SOI to the
+    EOI that must end it, or a problem."""
+    if not data.startswith(b"\xff\xd8"):
+        return "no JPEG (no SOI)"
+    at, size, scans = 2, None, 0
+    while True:
+        if at + 4 > len(data) or data[at] != 0xFF:
+            return f"a JPEG whose marker at byte {at} is broken"
+        marker = data[at + 1]
+        length = struct.unpack(">H", data[at + 2 : at + 4])[0]
+        if length < 2 or at + 2 + length > len(data):
+            return f"a JPEG segment at byte {at} runs past the end"
+        if marker in JPEG_FRAME_MARKERS:
+            height, width = struct.unpack(">HH", data[at + 5 : at + 9])
+            size = (width, height)
+        at += 2 + length
+        if marker == 0xDA:  # a scan: entropy-coded bytes up to the next marker but RSTn / stuffing
+            scans += 1
+            while True:
+                at = data.find(b"\xff", at)
+                if at < 0 or at + 1 >= len(data):
+                    return "a JPEG cut short inside a scan (no EOI)"
+                following = data[at + 1]
+                if following == 0x00 or 0xD0 <= following <= 0xD7:
+                    at += 2
+                    continue
+                break
+            if following == 0xD9:
+                if at + 2 != len(data):
+                    return "a JPEG with bytes after its EOI"
+                break
+    if size is None or scans == 0:
+        return "a JPEG without a frame header or a scan"
+    return size
+
+
+def image_size(image):
+    """(width, height) of a CompressedImage's picture in the format it names, or a problem."""
+    if image.format == "png":
+        return png_size(image.data)
+    if image.format == "jpeg":
+        return jpeg_size(image.data)
+    return f"an image of format {image.format!r}, neither png nor jpeg"
 
 
 def field_signature(message_proto):
@@ -75,8 +137,9 @@ def stamp_ns(timestamp):
 def content_problems(schema_name, decoded, log_time_ns):
     problems = []
     if schema_name == "foxglove.CompressedImage":
-        if decoded.format != "png" or not decoded.data.startswith(PNG_MAGIC):
-            problems.append(f"an image of format {decoded.format!r} that is no PNG")
+        size = image_size(decoded)
+        if isinstance(size, str):
+            problems.append(size)
         if stamp_ns(decoded.timestamp) != log_time_ns:
             problems.append("an image stamped at another time than its log time")
         return problems
@@ -97,8 +160,10 @@ def content_problems(schema_name, decoded, log_time_ns):
     return problems
 
 
-def check_views(reader):
-    """Problems of every view message in an open mcap reader, and how many views were decoded."""
+def check_views(reader, image_sizes=None):
+    """Problems of every view message in an open mcap reader, and how many views were decoded;
+    each picture's (width, height) by topic goes into `image_sizes` where one is given (the
+    first message of a topic)."""
     problems = []
     checked_schemas = set()
     decoded_count = 0
@@ -124,6 +189,10 @@ def check_views(reader):
         if holds_unknown_fields(decoded):
             problems.append(f"{where}: holds fields unknown to {schema.name}")
         problems += [f"{where}: {p}" for p in content_problems(schema.name, decoded, message.log_time)]
+        if image_sizes is not None and schema.name == "foxglove.CompressedImage":
+            size = image_size(decoded)
+            if not isinstance(size, str):
+                image_sizes.setdefault(channel.topic, size)
         decoded_count += 1
     return problems, decoded_count
 
@@ -167,7 +236,20 @@ def self_test():
     assert results["whole"] == [], results["whole"]
     assert results["truncated"], "a truncated view passed"
     assert results["unknown"], "a view with an unknown field passed"
-    print("view check: a whole view passes, a truncated one and one with an unknown field fail")
+    # A JPEG's structure: SOI, a frame header (8 bits, 7 rows of 5 columns, one component), a
+    # scan with a stuffed 0xFF and a restart marker in its data, EOI.
+    frame = b"\xff\xc0" + struct.pack(">HBHHB", 11, 8, 7, 5, 1) + b"\x01\x11\x00"
+    scan = b"\xff\xda" + struct.pack(">HB", 8, 1) + b"\x01\x00\x00\x3f\x00"
+    jpeg = b"\xff\xd8" + frame + scan + b"\x12\xff\x00\x34\xff\xd0\x56" + b"\xff\xd9"
+    image = CompressedImage(format="jpeg", data=jpeg)
+    assert image_size(image) == (5, 7), image_size(image)
+    for broken in [jpeg[:-2], jpeg[:20], b"\xff\xd8" + scan + b"\x00\xff\xd9", jpeg + b"\x00"]:
+        assert isinstance(image_size(CompressedImage(format="jpeg", data=broken)), str), broken
+    assert isinstance(image_size(CompressedImage(format="png", data=jpeg)), str)
+    print(
+        "view check: a whole view passes, a truncated one and one with an unknown field fail; "
+        "a whole JPEG's size is read, a cut or malformed one fails"
+    )
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             out,
             threads,
             &reuse,
-            reproducible.is_on(),
+            reproducible.file_options(),
         ),
         Command::Cache { action } => commands::cache::execute(action),
         Command::Overlay {
@@ -59,7 +59,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             &out,
             jobs,
             shard,
-            reproducible.is_on(),
+            reproducible.file_options(),
         ),
         Command::Batch {
             scene,

@@ -105,7 +105,12 @@ fn same_inputs(existing: &RecordedRun, inputs: &[record::InputAttachment]) -> bo
 }
 
 /// Runs one face into `<out_dir>/<stem>.mcap`, or reuses that file when it has the same inputs.
-fn run_face(scene: &Scene, face: &Path, out_dir: &Path, reproducible: bool) -> FaceResult {
+fn run_face(
+    scene: &Scene,
+    face: &Path,
+    out_dir: &Path,
+    options: record::FileOptions,
+) -> FaceResult {
     let started = Instant::now();
     let stem = face
         .file_stem()
@@ -123,14 +128,18 @@ fn run_face(scene: &Scene, face: &Path, out_dir: &Path, reproducible: bool) -> F
                 return Ok((FaceStatus::Reused, existing.stages));
             }
         }
-        let log = crate::pipeline::run_products_into(
+        let products = crate::pipeline::run_products_into(
             &scene,
             &crate::cache::Reuse::none(),
             &run_file,
-            reproducible,
+            options,
         )
-        .map_err(|e| e.to_string())?
-        .log;
+        .map_err(|e| e.to_string())?;
+        // A run carrying previews has its exact pictures beside it.
+        if let (record::Pictures::Preview, Some(render)) = (options.pictures, &products.render) {
+            crate::pipeline::write_exact_pictures(render, &run_file).map_err(|e| e.to_string())?;
+        }
+        let log = products.log;
         Ok((
             FaceStatus::Ran,
             log.stages.into_iter().map(|s| s.record).collect(),
@@ -150,21 +159,21 @@ fn run_face(scene: &Scene, face: &Path, out_dir: &Path, reproducible: bool) -> F
     }
 }
 
-/// Runs every face through `scene` into `out_dir` (which must exist), `reproducible` run files
-/// without wall times; `progress` hears of each face as it ends (from the worker threads).
+/// Runs every face through `scene` into `out_dir` (which must exist), the run files written
+/// with `options`; `progress` hears of each face as it ends (from the worker threads).
 /// Results are in face order.
 pub fn run_batch(
     scene: &Scene,
     faces: &[PathBuf],
     out_dir: &Path,
-    reproducible: bool,
+    options: record::FileOptions,
     progress: &(dyn Fn(&FaceResult) + Sync),
 ) -> Vec<FaceResult> {
     faces
         .par_iter()
         .with_max_len(1)
         .map(|face| {
-            let result = run_face(scene, face, out_dir, reproducible);
+            let result = run_face(scene, face, out_dir, options);
             progress(&result);
             result
         })

@@ -99,20 +99,42 @@ impl AllowedPaths {
     }
 }
 
-/// Run files with the same bytes for the same inputs.
+/// How a run file is written: with or without wall times, its pictures exact or as previews.
 #[derive(Debug, Args)]
-pub struct ReproducibleArg {
+pub struct RunFileArgs {
     /// Write no wall times into the run file, so that the same inputs give the same bytes on
     /// any machine and thread count (also SKINAGE_REPRODUCIBLE=1).
     #[arg(long)]
     pub reproducible: bool,
+    /// How the run file carries the pictures: `preview` (JPEG; the exact pixels are the PNGs
+    /// written beside the run) or `exact` (the lossless PNGs in the run too).
+    #[arg(long, value_enum, default_value_t = PicturesArg::Preview)]
+    pub pictures: PicturesArg,
 }
 
-impl ReproducibleArg {
+/// `--pictures`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PicturesArg {
+    Preview,
+    Exact,
+}
+
+impl RunFileArgs {
     /// `--reproducible`, or SKINAGE_REPRODUCIBLE set to anything but empty or `0`.
-    pub fn is_on(&self) -> bool {
+    pub fn is_reproducible(&self) -> bool {
         self.reproducible
             || std::env::var_os("SKINAGE_REPRODUCIBLE").is_some_and(|v| !v.is_empty() && v != "0")
+    }
+
+    /// The options of the run files written.
+    pub fn file_options(&self) -> crate::record::FileOptions {
+        crate::record::FileOptions {
+            reproducible: self.is_reproducible(),
+            pictures: match self.pictures {
+                PicturesArg::Preview => crate::record::Pictures::Preview,
+                PicturesArg::Exact => crate::record::Pictures::Exact,
+            },
+        }
     }
 }
 
@@ -143,7 +165,7 @@ pub enum Command {
         #[command(flatten)]
         reuse: ReuseArgs,
         #[command(flatten)]
-        reproducible: ReproducibleArg,
+        reproducible: RunFileArgs,
     },
     /// Keep a stage cache folder under a size limit (entries used longest ago go first).
     Cache {
@@ -222,7 +244,7 @@ pub enum Command {
         #[arg(long, num_args = 1.., value_name = "SHARD_DIR", conflicts_with_all = ["jobs", "shard"])]
         merge: Vec<PathBuf>,
         #[command(flatten)]
-        reproducible: ReproducibleArg,
+        reproducible: RunFileArgs,
     },
     /// Simulate one expression of a scene under a grid of accuracy settings against a reference
     /// (the scene's finest level, explicit at the stability limit) and write study.csv,

@@ -148,10 +148,15 @@ fn a_run_streamed_to_its_file_is_the_run_written_in_one_go() {
     let dir = tempfile::tempdir().unwrap();
     let scene = small_aging_scene(128, [64, 72]);
     let out = dir.path().join("streamed.mcap");
+    let options = skinage::record::FileOptions {
+        reproducible: true,
+        pictures: skinage::record::Pictures::Preview,
+    };
     let streamed =
-        pipeline::run_products_into(&scene, &skinage::cache::Reuse::none(), &out, true).unwrap();
+        pipeline::run_products_into(&scene, &skinage::cache::Reuse::none(), &out, options).unwrap();
     let mut whole = pipeline::run(&scene).unwrap();
     whole.reproducible = true;
+    whole.pictures = skinage::record::Pictures::Preview;
     assert!(whole.stage_named("render").is_some());
     assert!(std::fs::read(&out).unwrap() == encode_run(&whole).unwrap());
     assert_eq!(streamed.log.stages.len(), whole.stages.len());

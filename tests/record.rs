@@ -68,9 +68,13 @@ fn the_mcap_crate_reads_every_record_back_with_crcs_checked() {
     assert_eq!(triangles.points.len(), decoded.vertex_count());
     assert_eq!(triangles.colors.len(), decoded.vertex_count());
     assert_eq!(triangles.indices.len(), 3 * decoded.triangle_count());
-    // Positions as the view carries them: the mesh's at f32 precision.
+    // Positions as the view carries them: the mesh's on the 2⁻²⁰ m grid, within half a step.
+    let grid_m = skinage::record::foxglove::VIEW_POSITION_GRID_M;
     for (p, q) in triangles.points.iter().zip(&decoded.vertex_positions_m) {
-        assert_eq!([p.x, p.y, p.z], [q.x, q.y, q.z].map(|c| c as f32 as f64));
+        for (carried, exact) in [(p.x, q.x), (p.y, q.y), (p.z, q.z)] {
+            assert!((carried - exact).abs() <= 0.5 * grid_m);
+            assert_eq!((carried / grid_m).fract(), 0.0);
+        }
     }
 
     // Summary, attachments and metadata through the crate's indexed readers.
@@ -83,7 +87,18 @@ fn the_mcap_crate_reads_every_record_back_with_crcs_checked() {
             .iter()
             .find(|a| a.name == attachment.name)
             .unwrap();
-        assert_eq!(attachment.data.as_ref(), original.bytes.as_slice());
+        // The text inputs are stored as zstd frames (`+zstd`), the pictures as they are.
+        if original.media_type.starts_with("image/") {
+            assert_eq!(attachment.media_type, original.media_type);
+            assert_eq!(attachment.data.as_ref(), original.bytes.as_slice());
+        } else {
+            assert_eq!(
+                attachment.media_type,
+                format!("{}+zstd", original.media_type)
+            );
+            let data = zstd::stream::decode_all(attachment.data.as_ref()).unwrap();
+            assert_eq!(data, original.bytes);
+        }
         names.push(attachment.name.clone());
     }
     assert_eq!(
@@ -316,5 +331,182 @@ fn face_override_replaces_the_mesh_and_drops_the_texture() {
     assert!(
         (hi.y - lo.y - 0.3321).abs() < 1e-3,
         "README: y −18.93 to 14.28 cm"
+    );
+}
+
+/// A run file holding one attachment, stored as given (`media_type`, `data`), and the `run`
+/// record a skinage reader needs.
+fn run_file_with_attachment(media_type: &str, data: Vec<u8>) -> Vec<u8> {
+    let mut writer = mcap::WriteOptions::new()
+        .create(std::io::Cursor::new(Vec::new()))
+        .unwrap();
+    writer
+        .attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "face.mesh".into(),
+            media_type: media_type.into(),
+            data: std::borrow::Cow::Owned(data),
+        })
+        .unwrap();
+    writer
+        .write_metadata(&mcap::records::Metadata {
+            name: "run".into(),
+            metadata: [("format".to_owned(), "skinage.run.v1".to_owned())].into(),
+        })
+        .unwrap();
+    writer.finish().unwrap();
+    writer.into_inner().into_inner()
+}
+
+/// The frame's declared content size rewritten to `declared` (a 4-byte field: the frame is of
+/// 64 KiB to 4 GiB).
+fn with_declared_size(mut frame: Vec<u8>, declared: u32) -> Vec<u8> {
+    let descriptor = frame[4];
+    assert_eq!(descriptor >> 6, 2, "a 4-byte content size field");
+    let single_segment = (descriptor >> 5) & 1 == 1;
+    let dictionary_id_bytes = [0, 1, 2, 4][(descriptor & 3) as usize];
+    let at = 5 + usize::from(!single_segment) + dictionary_id_bytes;
+    frame[at..at + 4].copy_from_slice(&declared.to_le_bytes());
+    frame
+}
+
+/// The OBJ travels as a zstd frame (`model/obj+zstd`) and reads back byte for byte; a frame
+/// whose declared size is over the attachment limit is refused before anything is
+/// decompressed, and one that declares less than it holds is refused too, naming the
+/// attachment.
+#[test]
+fn a_compressed_attachment_reads_back_and_a_lying_size_is_refused() {
+    let obj: Vec<u8> = (0..20_000)
+        .flat_map(|k| format!("v {k} {} 0.5\n", k % 97).into_bytes())
+        .collect();
+    assert!(obj.len() > 1 << 16);
+    let frame = zstd::bulk::compress(&obj, 3).unwrap();
+    assert!(frame.len() < obj.len() / 4);
+    let path = std::path::Path::new("forged.mcap");
+
+    let honest = run_file_with_attachment("model/obj+zstd", frame.clone());
+    let run = record::decode_run(path, &honest).unwrap();
+    let attachment = run.attachment("face.mesh").unwrap();
+    assert_eq!(attachment.data, obj);
+    assert_eq!(attachment.media_type, "model/obj");
+
+    let limit = record::MAX_ATTACHMENT_BYTES as u32;
+    for (declared, says) in [(u32::MAX, "over the limit"), (limit + 1, "over the limit")] {
+        let forged = run_file_with_attachment(
+            "model/obj+zstd",
+            with_declared_size(frame.clone(), declared),
+        );
+        let error = record::decode_run(path, &forged).unwrap_err().to_string();
+        assert!(
+            error.contains("face.mesh") && error.contains(says),
+            "{error}"
+        );
+    }
+    let short = run_file_with_attachment(
+        "model/obj+zstd",
+        with_declared_size(frame.clone(), obj.len() as u32 - 1),
+    );
+    let error = record::decode_run(path, &short).unwrap_err().to_string();
+    assert!(error.contains("face.mesh"), "{error}");
+    let not_zstd = run_file_with_attachment("model/obj+zstd", obj.clone());
+    let error = record::decode_run(path, &not_zstd).unwrap_err().to_string();
+    assert!(error.contains("not a zstd frame"), "{error}");
+}
+
+/// A run that carries its pictures as previews: JPEG on the picture topics, the exact PNGs
+/// beside it. `inspect --verify` checks the PNGs' pixels against the render output's digests
+/// (an altered one fails naming it); without them it checks the previews' sizes and says so,
+/// without failing. `--reuse` of such a run renders again (its plan says why); every other
+/// reusable stage is reused.
+#[test]
+fn a_run_with_preview_pictures_verifies_against_the_pngs_beside_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = small_aging_scene(128, [64, 72]);
+    let out = dir.path().join("previews.mcap");
+    let options = record::FileOptions {
+        reproducible: true,
+        pictures: record::Pictures::Preview,
+    };
+    let products =
+        pipeline::run_products_into(&scene, &skinage::cache::Reuse::none(), &out, options).unwrap();
+    let render = products.render.as_ref().unwrap();
+    let written = pipeline::write_exact_pictures(render, &out).unwrap();
+    assert_eq!(written.len(), render.images.len());
+
+    let run = read_run(&out).unwrap();
+    let carried: Vec<_> = run
+        .messages
+        .iter()
+        .filter(|m| m.schema_name.as_deref() == Some("foxglove.CompressedImage"))
+        .map(|m| {
+            use prost::Message as _;
+            let image = record::foxglove::proto::CompressedImage::decode(m.data.as_ref()).unwrap();
+            (m.topic.clone(), image.format)
+        })
+        .collect();
+    for (topic, format) in &carried {
+        // The 16-bit height layer stays PNG: JPEG has no 16-bit grey.
+        let expected = if topic.starts_with("/render/height/") {
+            "png"
+        } else {
+            "jpeg"
+        };
+        assert_eq!(format, expected, "{topic}");
+    }
+    assert!(carried
+        .iter()
+        .any(|(t, _)| t.starts_with("/render/texture/")));
+    assert!(verify_run(&run).is_empty(), "{:?}", verify_run(&run));
+    let notes = record::picture_notes(&run);
+    let all = render.images.len();
+    assert!(
+        notes[0].contains(&format!("{all} of {all} exact PNGs")),
+        "{notes:?}"
+    );
+
+    // An exact PNG beside the run that is not the rendered picture fails, naming it.
+    let face = record::beside_picture_path(&out, "face.age20").unwrap();
+    let original = std::fs::read(&face).unwrap();
+    let mut altered = image::load_from_memory(&original).unwrap().to_rgb8();
+    altered.get_pixel_mut(0, 0).0[0] ^= 1;
+    altered.save(&face).unwrap();
+    let findings = verify_run(&run);
+    assert!(
+        matches!(&findings[..], [VerifyFinding::PixelsMismatch { image, .. }] if image == "face.age20"),
+        "{findings:?}"
+    );
+
+    // Without the PNGs: the previews decode to the listed sizes; nothing fails.
+    for path in &written {
+        std::fs::remove_file(path).unwrap();
+    }
+    assert!(verify_run(&run).is_empty(), "{:?}", verify_run(&run));
+    let notes = record::picture_notes(&run);
+    assert!(
+        notes[0].contains(&format!("0 of {all} exact PNGs")),
+        "{notes:?}"
+    );
+    assert!(notes[1].contains("face.age20"), "{notes:?}");
+
+    let mut reuse = skinage::cache::Reuse::none();
+    reuse.add_run(&run);
+    let again = pipeline::run_products_reusing(&scene, &reuse).unwrap();
+    let plan = |name: &str| {
+        again
+            .log
+            .plan
+            .iter()
+            .find(|e| e.name == name)
+            .unwrap()
+            .clone()
+    };
+    let render_entry = plan("render");
+    assert_eq!(render_entry.decision, record::Decision::Ran);
+    assert!(render_entry.reason.contains("previews"), "{render_entry:?}");
+    assert_eq!(plan("plasticity").decision, record::Decision::Reused);
+    assert_eq!(
+        again.log.stage(StageId::Render).unwrap().record.output,
+        run.stage(StageId::Render).unwrap().output
     );
 }

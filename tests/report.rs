@@ -219,7 +219,16 @@ fn the_contact_sheet_composed_from_the_run_is_the_one_rendered() {
     let dir = tempfile::tempdir().unwrap();
     let scene = small_aged_scene(dir.path(), "sheet");
     let run_path = dir.path().join("sheet.mcap");
-    run_scene(&scene, &run_path);
+    // The exact pictures in the run: composed from previews, the sheet is a preview.
+    let output = skinage(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        run_path.to_str().unwrap(),
+        "--pictures",
+        "exact",
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
     let run = skinage::record::read_run(&run_path).unwrap();
     let layout = run
         .messages_on("/render/contact_sheet")

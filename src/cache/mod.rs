@@ -133,6 +133,8 @@ impl StageCache {
             stages: vec![stage.clone()],
             plan: Vec::new(),
             reproducible: false,
+            // A cache entry keeps the exact pictures, so a reused render is the render.
+            pictures: record::Pictures::Exact,
         };
         let bytes = record::encode_run(&log).map_err(|source| CacheError::Encode {
             path: path.clone(),

@@ -36,15 +36,15 @@ pub fn batch_scene(
     })
 }
 
-/// Runs the faces of `faces_dir` in `shard` on `jobs` workers into `out` (`reproducible`: run
-/// files without wall times).
+/// Runs the faces of `faces_dir` in `shard` on `jobs` workers into `out`, the run files
+/// written with `options`.
 pub fn execute(
     scene: &Scene,
     faces_dir: &Path,
     out: &Path,
     jobs: Option<usize>,
     shard: Shard,
-    reproducible: bool,
+    options: crate::record::FileOptions,
 ) -> Result<Outcome> {
     let faces = batch::dataset_faces(faces_dir, shard)
         .with_context(|| format!("{}: cannot list the faces", faces_dir.display()))?;
@@ -56,8 +56,8 @@ pub fn execute(
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let pool = thread_pool(jobs)?;
     let progress = Progress::new(faces.len(), std::io::stderr().is_terminal());
-    let results = pool
-        .install(|| batch::run_batch(scene, &faces, out, reproducible, &|r| progress.face_done(r)));
+    let results =
+        pool.install(|| batch::run_batch(scene, &faces, out, options, &|r| progress.face_done(r)));
     progress.finish();
     let manifest = batch::manifest(scene, &scene_sha256, shard, &results);
     let written = write_manifest(&manifest, shard, out)?;

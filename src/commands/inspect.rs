@@ -66,6 +66,9 @@ pub fn execute(path: &Path, json: bool, verify: bool, export: Option<&Path>) -> 
         for finding in &unverified {
             eprintln!("unverified: {}: {finding}", run.path.display());
         }
+        for note in record::picture_notes(&run) {
+            eprintln!("note: {}: {note}", run.path.display());
+        }
         if findings.is_empty() {
             eprintln!(
                 "verify ok: {} stage(s), every output, key and input hash recomputes",

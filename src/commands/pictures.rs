@@ -3,7 +3,6 @@
 //! the run file holds everything they are drawn from.
 
 use crate::pipeline;
-use crate::record;
 use crate::render;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -115,36 +114,15 @@ pub fn write_depth_pictures(
     Ok(written)
 }
 
-/// The render stage's contact sheet, faces and expression strips as `<stem>-contact-sheet.png`,
-/// `<stem>-face-<age>.png` and `<stem>-strip-<expression>.png` beside the run (the textures stay
-/// in the run file).
+/// Every picture of the render stage as its exact PNG beside the run
+/// (`<stem>-contact-sheet.png`, `<stem>-face-<age>.png`, `<stem>-closeup-<view>-<age>.png`,
+/// `<stem>-texture-<age>.png`, `<stem>-height-<age>.png`, `<stem>-strip-<expression>.png`):
+/// the pixels the render output's digests name (see [`pipeline::write_exact_pictures`]).
 pub fn write_render_pictures(products: &pipeline::RunProducts, out: &Path) -> Result<Vec<PathBuf>> {
     let Some(render) = &products.render else {
         return Ok(Vec::new());
     };
-    let (folder, stem) = beside(out);
-    let mut written = Vec::new();
-    for image in &render.images {
-        let file = match image.name.split_once('.') {
-            None => image.name.replace('_', "-"),
-            Some(("face", age)) => format!("face-{}", age.trim_start_matches("age")),
-            Some(("strip", expression)) => format!("strip-{}", expression.replace('_', "-")),
-            Some(("closeup", rest)) => match rest.split_once('.') {
-                Some((view, age)) => format!(
-                    "closeup-{}-{}",
-                    view.replace('_', "-"),
-                    age.trim_start_matches("age")
-                ),
-                None => continue,
-            },
-            Some(_) => continue,
-        };
-        let path = folder.join(format!("{stem}-{file}.png"));
-        record::write_file_atomically(&path, &image.png())
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        written.push(path);
-    }
-    Ok(written)
+    Ok(pipeline::write_exact_pictures(render, out)?)
 }
 
 /// The texture at `path`, decoded; none when the scene has none.

@@ -35,20 +35,20 @@ fn reuse_sources(args: &ReuseArgs, out: &Path) -> Result<Reuse> {
 }
 
 /// Runs `scene` on `threads` workers into `out` (default `out/<scene>.mcap`), reusing what
-/// `reuse` names; a `reproducible` run file holds no wall times.
+/// `reuse` names, the file written with `options` (wall times, pictures).
 pub fn execute(
     scene: &Scene,
     out: Option<PathBuf>,
     threads: Option<usize>,
     reuse: &ReuseArgs,
-    reproducible: bool,
+    options: record::FileOptions,
 ) -> Result<Outcome> {
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scene.name)));
     let pool = thread_pool(threads)?;
     let reuse = reuse_sources(reuse, &out)?;
     let display = ProgressDisplay::start(std::io::stderr().is_terminal());
     // The run file is written as the stages finish, renamed into place when the run is done.
-    let products = pool.install(|| pipeline::run_products_into(scene, &reuse, &out, reproducible));
+    let products = pool.install(|| pipeline::run_products_into(scene, &reuse, &out, options));
     display.finish();
     let products = products?;
     let log = &products.log;

@@ -25,7 +25,9 @@ pub use crate::record::{
 };
 pub use face::{face_parameters_bytes, FaceStageOutput};
 pub use plasticity::DEPTH_COLOUR_FULL_M;
-pub use render::{age_tag, render_products, NamedImage, Pixels, RenderOutput};
+pub use render::{
+    age_tag, render_products, write_exact_pictures, NamedImage, Pixels, RenderOutput,
+};
 
 use crate::anatomy::{AnatomyError, AnatomyOutput};
 use crate::cache::Reuse;
@@ -334,22 +336,24 @@ pub fn run_products_reusing(scene: &Scene, reuse: &Reuse) -> Result<RunProducts,
 
 /// [`run_products_reusing`], the run file written to `out` as the stages finish (atomically:
 /// nothing is at `out` until the run is complete; a failed run leaves an earlier file as it
-/// was). A `reproducible` file records no wall times. The returned log's stages hold their
-/// records only: their canonical bytes and views are in the file.
+/// was), with `options` (a reproducible file records no wall times; the pictures exact or as
+/// previews). The returned log's stages hold their records only: their canonical bytes and
+/// views are in the file.
 pub fn run_products_into(
     scene: &Scene,
     reuse: &Reuse,
     out: &Path,
-    reproducible: bool,
+    options: crate::record::FileOptions,
 ) -> Result<RunProducts, PipelineError> {
     let mut stream = Some(Streamed {
         out: out.to_owned(),
-        reproducible,
+        options,
         file: None,
         handed_over: 0,
     });
     let mut products = run_planned(scene, reuse, &mut stream)?;
-    products.log.reproducible = reproducible;
+    products.log.reproducible = options.reproducible;
+    products.log.pictures = options.pictures;
     crate::record::sort_plan(&mut products.log.plan);
     if let Some(mut stream) = stream {
         stream.hand_over(&mut products.log)?;
@@ -362,10 +366,10 @@ pub fn run_products_into(
 
 /// A run file being written as the run goes on: opened when the first stage is handed over
 /// (so a run that fails on its face leaves no folder or file behind), `handed_over` stages
-/// written so far; a `reproducible` file records no wall times.
+/// written so far, with `options`.
 struct Streamed {
     out: std::path::PathBuf,
-    reproducible: bool,
+    options: crate::record::FileOptions,
     file: Option<RunFile>,
     handed_over: usize,
 }
@@ -383,7 +387,7 @@ impl Streamed {
                 &self.out,
                 &log.run_metadata,
                 &log.attachments,
-                self.reproducible,
+                self.options,
             )?),
         };
         for stage in &mut log.stages[self.handed_over..] {
@@ -418,6 +422,7 @@ fn run_planned(
         stages: Vec::new(),
         plan: plan.entries,
         reproducible: false,
+        pictures: crate::record::Pictures::Exact,
     };
     let simulate_life = plan.simulate_life;
     let scene = &plan.scene;

@@ -614,6 +614,34 @@ fn strip_pictures(strips: &[DrawnStrip]) -> (Vec<NamedImage>, Vec<ViewMessage>) 
     (images, frame_views)
 }
 
+/// Writes every picture of `output` as its exact PNG beside the run file `run`
+/// ([`crate::record::beside_picture_path`], each atomically): the pixels the output's digests
+/// name, where a run that carries previews points `inspect --verify` and `report`.
+pub fn write_exact_pictures(
+    output: &RenderOutput,
+    run: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, PipelineError> {
+    let named: Vec<(&NamedImage, std::path::PathBuf)> = output
+        .images
+        .iter()
+        .filter_map(|image| Some((image, crate::record::beside_picture_path(run, &image.name)?)))
+        .collect();
+    // PNG encoding takes a while per picture: side by side, each written as it is encoded.
+    named
+        .par_iter()
+        .map(|(image, path)| {
+            crate::record::write_file_atomically(path, &image.png())
+                .map(|()| path.clone())
+                .map_err(|source| {
+                    PipelineError::Record(crate::record::RecordError::Unwritable {
+                        path: path.clone(),
+                        source,
+                    })
+                })
+        })
+        .collect()
+}
+
 /// The render output's name of the contact sheet.
 const CONTACT_SHEET: &str = "contact_sheet";
 

@@ -56,6 +56,12 @@ pub(super) fn look_up<T>(
     let (found, load_s) = timed(|| match reuse.find(&key, &name) {
         Lookup::Hit { stage, from } => match decode(&stage) {
             Some(output) => Ok(Some((*stage, from, output))),
+            // A run that carries its pictures as previews holds no exact pixels to rebuild a
+            // render from: the render runs again.
+            None if crate::record::holds_previews(&stage.views) => Err((
+                from,
+                "its pictures are previews (JPEG), not the exact pixels".to_owned(),
+            )),
             None => Err((from, "its output does not decode".to_owned())),
         },
         Lookup::Damaged { from, problem } => Err((from, problem)),

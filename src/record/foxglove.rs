@@ -8,8 +8,8 @@
 //! picture carried by reference ([`View::Layout`], no schema, [`LAYOUT_ENCODING`]).
 //!
 //! Views are for looking; the exact data of every stage travels bit-exactly on its
-//! `/<stage>/canonical` topic. So a view carries positions at `f32` precision (about 10 nm at
-//! the size of a face) and colours at 8 bits per channel: the same picture, in bytes that
+//! `/<stage>/canonical` topic. So a view carries positions on a 2⁻²⁰ m grid (about 1 µm,
+//! [`VIEW_POSITION_GRID_M`]) and colours at 8 bits per channel: the same picture, in bytes that
 //! compress well. Deformation views are decimated to [`VIEW_FRAME_RATE_HZ`].
 //!
 //! Times: a view's timestamps (each entity's, an image's) are its log time on the run's
@@ -29,9 +29,10 @@ pub mod proto {
 /// Message (and schema) encoding of every view.
 pub const MESSAGE_ENCODING: &str = "protobuf";
 
-/// The most frames per second of simulated time a deformation view carries: enough to watch
-/// a one-second expression; the canonical topics keep every recorded frame.
-pub const VIEW_FRAME_RATE_HZ: f64 = 5.0;
+/// The most frames per second of simulated time a deformation view carries: enough to see a
+/// one-second expression rise and fall (its last frame always shown); the canonical topics keep
+/// every recorded frame.
+pub const VIEW_FRAME_RATE_HZ: f64 = 2.0;
 
 /// The Foxglove schemas skinage writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -164,12 +165,22 @@ pub fn compressed_png(frame_id: &str, png: Vec<u8>) -> proto::CompressedImage {
     }
 }
 
-/// A position as a view carries it: at `f32` precision.
+/// The grid view positions are rounded to: 2⁻²⁰ m (0.95 µm, a fiftieth of the smallest bulge a
+/// view colours). A binary grid leaves the low mantissa bits zero, so the views' meshes
+/// compress a fifth smaller than at `f32` precision.
+pub const VIEW_POSITION_GRID_M: f64 = 1.0 / (1u64 << 20) as f64;
+
+/// A coordinate as a view carries it: on [`VIEW_POSITION_GRID_M`].
+pub fn on_view_grid(coordinate_m: f64) -> f64 {
+    (coordinate_m / VIEW_POSITION_GRID_M).round() * VIEW_POSITION_GRID_M
+}
+
+/// A position as a view carries it.
 fn point3(p: &Point3<f64>) -> proto::Point3 {
     proto::Point3 {
-        x: p.x as f32 as f64,
-        y: p.y as f32 as f64,
-        z: p.z as f32 as f64,
+        x: on_view_grid(p.x),
+        y: on_view_grid(p.y),
+        z: on_view_grid(p.z),
     }
 }
 
@@ -390,12 +401,13 @@ mod tests {
 
     #[test]
     fn view_frames_keep_one_per_period_and_the_last() {
-        // 10 Hz frames over 1.2 s at 5 Hz: every other frame, the last included.
+        // 10 Hz frames over 1.2 s at 2 Hz: every fifth frame, the last included.
+        assert_eq!(VIEW_FRAME_RATE_HZ, 2.0);
         let times: Vec<f64> = (0..13).map(|k| k as f64 * 0.1).collect();
-        assert_eq!(view_frames(&times), vec![0, 2, 4, 6, 8, 10, 12]);
+        assert_eq!(view_frames(&times), vec![0, 5, 10, 12]);
         // A last frame off the grid is kept too.
         let times: Vec<f64> = (0..12).map(|k| k as f64 * 0.1).collect();
-        assert_eq!(view_frames(&times), vec![0, 2, 4, 6, 8, 10, 11]);
+        assert_eq!(view_frames(&times), vec![0, 5, 10, 11]);
         assert!(view_frames(&[]).is_empty());
         assert_eq!(view_frames(&[0.0]), vec![0]);
     }
@@ -434,9 +446,10 @@ mod tests {
         );
         let triangles = &entity.triangles[0];
         assert_eq!(triangles.indices, vec![0, 1, 2]);
-        // Positions at f32 precision, colours on the 8-bit grid.
-        assert_eq!(triangles.points[2].x, (1.0f64 / 3.0) as f32 as f64);
-        assert!((triangles.points[2].x - 1.0 / 3.0).abs() < 1e-7);
+        // Positions on the 2⁻²⁰ m grid (349525 of its steps is the nearest to 1/3), colours on
+        // the 8-bit grid.
+        assert_eq!(triangles.points[2].x, 349_525.0 / 1_048_576.0);
+        assert!((triangles.points[2].x - 1.0 / 3.0).abs() <= 0.5 * VIEW_POSITION_GRID_M);
         for c in &triangles.colors {
             for v in [c.r, c.g, c.b, c.a] {
                 assert_eq!((v * 255.0).round() / 255.0, v);

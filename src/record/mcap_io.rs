@@ -2,8 +2,8 @@
 
 use super::atomic::PartialFile;
 use super::{
-    foxglove, parse_stage_name, InputAttachment, InputLabel, PlanEntry, RunLog, Sha256Digest,
-    StageId, StageInput, StageLog, StageRecord,
+    foxglove, parse_stage_name, FileOptions, InputAttachment, InputLabel, Pictures, PlanEntry,
+    RunLog, Sha256Digest, StageId, StageInput, StageLog, StageRecord,
 };
 use mcap::records::{MessageHeader, Metadata, Record};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -119,6 +119,8 @@ pub enum ReadFinding {
         bytes: usize,
         limit: usize,
     },
+    #[error("attachment `{name}` cannot be read: {problem}")]
+    AttachmentUndecodable { name: String, problem: String },
     #[error("metadata `{name}` is {bytes} bytes, over the limit of {limit}")]
     MetadataTooLarge {
         name: String,
@@ -230,9 +232,96 @@ fn stage_metadata(
     metadata
 }
 
+/// The structured-syntax suffix (RFC 8878) of an attachment stored as a zstd frame: a run
+/// carries `face.mesh` as `model/obj+zstd`, its bytes the OBJ compressed; readers see the
+/// original bytes and media type.
+pub const ZSTD_MEDIA_SUFFIX: &str = "+zstd";
+/// zstd level of the compressed attachments: the chunks' level. The default OBJ comes out at
+/// 0.34 MB in about half a second; level 19 would save 0.07 MB more for some 7 s (both on
+/// a machine shared with builds, docs/record-format.md, "Size").
+const ATTACHMENT_ZSTD_LEVEL: i32 = 9;
+
+/// The media type and bytes an input file is stored with: the text inputs (every media type
+/// but pictures, which are compressed already) as a zstd frame that declares its size, the
+/// pictures as they are.
+fn stored_attachment(attachment: &InputAttachment) -> Result<(String, Cow<'_, [u8]>), RecordError> {
+    if attachment.media_type.starts_with("image/") || attachment.bytes.is_empty() {
+        return Ok((
+            attachment.media_type.clone(),
+            Cow::Borrowed(&attachment.bytes[..]),
+        ));
+    }
+    let data = zstd::bulk::compress(&attachment.bytes, ATTACHMENT_ZSTD_LEVEL)
+        .map_err(RecordError::Write)?;
+    Ok((
+        format!("{}{ZSTD_MEDIA_SUFFIX}", attachment.media_type),
+        Cow::Owned(data),
+    ))
+}
+
+/// The original bytes and media type of an attachment stored as a zstd frame: its declared
+/// size is checked against [`MAX_ATTACHMENT_BYTES`] before anything is allocated, and the frame
+/// must decompress to exactly that size.
+fn decompressed_attachment(
+    attachment: &RecordedAttachment,
+) -> Result<Option<RecordedAttachment>, String> {
+    let Some(media_type) = attachment.media_type.strip_suffix(ZSTD_MEDIA_SUFFIX) else {
+        return Ok(None);
+    };
+    let declared = match zstd::zstd_safe::get_frame_content_size(&attachment.data) {
+        Ok(Some(bytes)) => bytes,
+        Ok(None) => return Err("its zstd frame does not declare its size".into()),
+        Err(_) => return Err("it is not a zstd frame".into()),
+    };
+    if declared > MAX_ATTACHMENT_BYTES as u64 {
+        return Err(format!(
+            "its zstd frame declares {declared} bytes, over the limit of {MAX_ATTACHMENT_BYTES}"
+        ));
+    }
+    let data = zstd::bulk::decompress(&attachment.data, declared as usize)
+        .map_err(|e| format!("its zstd frame does not decompress: {e}"))?;
+    if data.len() as u64 != declared {
+        return Err(format!(
+            "its zstd frame declares {declared} bytes but holds {}",
+            data.len()
+        ));
+    }
+    Ok(Some(RecordedAttachment {
+        name: attachment.name.clone(),
+        media_type: media_type.to_owned(),
+        data,
+    }))
+}
+
+/// Each view's message bytes, the pictures as `pictures` says (encoded side by side, in order).
+fn encoded_views(
+    views: &[super::ViewMessage],
+    pictures: Pictures,
+) -> Result<Vec<Vec<u8>>, RecordError> {
+    use rayon::prelude::*;
+    views
+        .par_iter()
+        .map(|view| match (&view.view, pictures) {
+            (foxglove::View::Image(image), Pictures::Preview) => {
+                super::pixels::preview_image(image)
+                    .map(|preview| prost::Message::encode_to_vec(&preview))
+                    .map_err(|problem| {
+                        RecordError::Encode(format!("{}: no preview: {problem}", view.topic))
+                    })
+            }
+            _ => Ok(view.view.encoded()),
+        })
+        .collect()
+}
+
 /// Writes the run to `path` atomically (see [`super::write_file_atomically`]).
 pub fn write_run(path: &Path, log: &RunLog) -> Result<(), RecordError> {
-    let mut file = RunFile::create(path, &log.run_metadata, &log.attachments, log.reproducible)?;
+    let mut file = RunFile::create(
+        path,
+        &log.run_metadata,
+        &log.attachments,
+        log.file_options(),
+    )?;
     for stage in &log.stages {
         file.write_stage(stage)?;
     }
@@ -246,7 +335,7 @@ pub fn encode_run(log: &RunLog) -> Result<Vec<u8>, RecordError> {
         Cursor::new(Vec::new()),
         &log.run_metadata,
         &log.attachments,
-        log.reproducible,
+        log.file_options(),
     )?;
     for stage in &log.stages {
         writer.write_stage(stage)?;
@@ -261,27 +350,29 @@ pub fn encode_run(log: &RunLog) -> Result<Vec<u8>, RecordError> {
 pub struct RunWriter<W: Write + Seek> {
     writer: mcap::Writer<W>,
     schema_ids: BTreeMap<&'static str, u16>,
-    reproducible: bool,
+    options: FileOptions,
 }
 
 impl<W: Write + Seek> RunWriter<W> {
-    /// Starts a run on `sink` with its metadata and input files; a `reproducible` run records
-    /// no wall times.
+    /// Starts a run on `sink` with its metadata and input files (each as
+    /// `stored_attachment` says); a reproducible run records no wall times.
     pub fn start(
         sink: W,
         run_metadata: &BTreeMap<String, String>,
         attachments: &[InputAttachment],
-        reproducible: bool,
+        options: FileOptions,
     ) -> Result<Self, RecordError> {
+        let reproducible = options.reproducible;
         let mut writer = write_options().create(sink).map_err(encode_error)?;
         for attachment in attachments {
+            let (media_type, data) = stored_attachment(attachment)?;
             writer
                 .attach(&Attachment {
                     log_time: 0,
                     create_time: 0,
                     name: attachment.name.clone(),
-                    media_type: attachment.media_type.clone(),
-                    data: Cow::Borrowed(&attachment.bytes),
+                    media_type,
+                    data,
                 })
                 .map_err(encode_error)?;
         }
@@ -302,7 +393,7 @@ impl<W: Write + Seek> RunWriter<W> {
         Ok(RunWriter {
             writer,
             schema_ids: BTreeMap::new(),
-            reproducible,
+            options,
         })
     }
 
@@ -313,7 +404,7 @@ impl<W: Write + Seek> RunWriter<W> {
         writer
             .write_metadata(&Metadata {
                 name: format!("{STAGE_METADATA_PREFIX}{}", stage.record.name()),
-                metadata: stage_metadata(&stage.record, &topic, self.reproducible),
+                metadata: stage_metadata(&stage.record, &topic, self.options.reproducible),
             })
             .map_err(encode_error)?;
 
@@ -337,7 +428,8 @@ impl<W: Write + Seek> RunWriter<W> {
             )
             .map_err(encode_error)?;
 
-        for (sequence, view) in stage.views.iter().enumerate() {
+        let encoded = encoded_views(&stage.views, self.options.pictures)?;
+        for (sequence, (view, bytes)) in stage.views.iter().zip(encoded).enumerate() {
             let schema_id = match view.schema() {
                 None => 0,
                 Some(schema) => match self.schema_ids.get(schema.name()) {
@@ -375,7 +467,7 @@ impl<W: Write + Seek> RunWriter<W> {
                         log_time: time_ns,
                         publish_time: time_ns,
                     },
-                    &view.view.encoded(),
+                    &bytes,
                 )
                 .map_err(encode_error)?;
         }
@@ -414,14 +506,14 @@ impl RunFile {
         path: &Path,
         run_metadata: &BTreeMap<String, String>,
         attachments: &[InputAttachment],
-        reproducible: bool,
+        options: FileOptions,
     ) -> Result<RunFile, RecordError> {
         let unwritable = |source| RecordError::Unwritable {
             path: path.to_owned(),
             source,
         };
         let file = PartialFile::create(path).map_err(unwritable)?;
-        let writer = RunWriter::start(file, run_metadata, attachments, reproducible)
+        let writer = RunWriter::start(file, run_metadata, attachments, options)
             .map_err(|e| written_error(path, e))?;
         Ok(RunFile {
             writer,
@@ -787,6 +879,17 @@ pub(super) fn assemble_run(
         path: path.to_owned(),
         reason,
     };
+    let mut attachments = attachments;
+    for attachment in &mut attachments {
+        match decompressed_attachment(attachment) {
+            Ok(Some(original)) => *attachment = original,
+            Ok(None) => {}
+            Err(problem) => findings.push(ReadFinding::AttachmentUndecodable {
+                name: attachment.name.clone(),
+                problem,
+            }),
+        }
+    }
     findings.extend(rule_findings(&attachments, &metadata));
     let mut run_metadata = None;
     let mut stages = Vec::new();

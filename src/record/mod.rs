@@ -41,7 +41,10 @@ pub use mcap_io::{
     CANONICAL_ENCODING, MAX_ATTACHMENT_BYTES, MAX_METADATA_BYTES, MAX_RECORD_BYTES,
     MAX_RUN_FILE_BYTES,
 };
-pub use pixels::{carried_pictures, compose_recorded, render_pixel_findings};
+pub use pixels::{
+    beside_picture_path, carried_pictures, compose_recorded, holds_previews, picture_file_stem,
+    picture_notes, render_pixel_findings,
+};
 pub use salvage::{recover_run_file, LostRange, Recovery};
 pub use sheet_layout::{CellSource, SheetLayout};
 pub use stage::{
@@ -131,6 +134,31 @@ pub struct RunLog {
     /// Write no wall times, so that the same inputs give the same file bytes on any machine
     /// and thread count (`run --reproducible`).
     pub reproducible: bool,
+    /// How the run file carries the pictures (the exact ones are always beside the run).
+    pub pictures: Pictures,
+}
+
+/// How a run file carries its pictures (`run --pictures`): the render stage's output lists
+/// every picture's exact-pixel digest either way, so its hash does not depend on this.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Pictures {
+    /// Each picture as its lossless PNG: the run alone holds the exact pixels.
+    #[default]
+    Exact,
+    /// Each 8-bit picture as a JPEG preview ([`PREVIEW_JPEG_QUALITY`]); the exact pixels are
+    /// the PNG files written beside the run. The 16-bit height layer stays PNG.
+    Preview,
+}
+
+/// JPEG quality of a picture's preview in a run file (docs/record-format.md, "Size").
+pub const PREVIEW_JPEG_QUALITY: u8 = 85;
+
+/// What a run file is written with besides its records.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FileOptions {
+    /// No wall times (see [`RunLog::reproducible`]).
+    pub reproducible: bool,
+    pub pictures: Pictures,
 }
 
 /// What became of one stage or sub-result in a run.
@@ -202,6 +230,14 @@ impl PlanEntry {
 }
 
 impl RunLog {
+    /// The options the log's file is written with.
+    pub fn file_options(&self) -> FileOptions {
+        FileOptions {
+            reproducible: self.reproducible,
+            pictures: self.pictures,
+        }
+    }
+
     pub fn stage(&self, stage: StageId) -> Option<&StageLog> {
         self.stages.iter().find(|s| s.record.stage == stage)
     }

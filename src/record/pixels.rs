@@ -1,11 +1,15 @@
 //! `inspect --verify` for the pictures: the render stage's output lists each image's size,
 //! pixel format and pixel digest (`skinage.render.v1`, written by the `render` stage); each is
-//! carried as a PNG on `/render/<name>`, or by reference (a [`View::Layout`] there, composed
-//! from the PNGs it names: the contact sheet), and must decode to exactly those pixels.
+//! carried on `/render/<name>` as a PNG, a JPEG preview ([`super::Pictures::Preview`]: its
+//! exact pixels are the PNG beside the run, [`beside_picture_path`]), or by reference (a
+//! [`View::Layout`] there, composed from the pictures it names: the contact sheet). A PNG, in
+//! the run or beside it, must decode to exactly the listed pixels; a preview must decode to a
+//! picture of the listed size.
 
 use super::foxglove::{self, View};
 use super::sheet_layout::SheetLayout;
 use image::RgbImage;
+use std::path::{Path, PathBuf};
 
 use super::{CanonicalReader, DecodeError, RecordedRun, Sha256Digest, StageId, VerifyFinding};
 
@@ -36,20 +40,29 @@ pub fn render_pixel_findings(run: &RecordedRun) -> Vec<VerifyFinding> {
             findings.push(finding(&name, format!("no message on {topic}")));
             continue;
         };
+        let beside = beside_picture_path(&run.path, &name)
+            .filter(|path| path.is_file())
+            .map(|path| {
+                std::fs::read(&path)
+                    .map_err(|e| format!("{}: cannot read: {e}", path.display()))
+                    .and_then(|png| decoded_pixels(&png, &format))
+            });
         if carried.message_encoding == foxglove::LAYOUT_ENCODING {
             let composed = compose_recorded(run, &carried.data).map(|sheet| {
                 let (w, h) = sheet.dimensions();
                 (w, h, sheet.into_raw())
             });
-            findings
-                .extend(check_pixels(composed, width, height, &digest).map(|p| finding(&name, p)));
+            let problem = match (beside, holds_recorded_previews(run)) {
+                (Some(exact), _) => check_pixels(exact, width, height, &digest)
+                    .or_else(|| check_size(composed, width, height)),
+                (None, true) => check_size(composed, width, height),
+                (None, false) => check_pixels(composed, width, height, &digest),
+            };
+            findings.extend(problem.map(|p| finding(&name, p)));
             continue;
         }
-        let png = match super::foxglove::View::decode(
-            super::foxglove::Schema::CompressedImage,
-            &carried.data,
-        ) {
-            Ok(super::foxglove::View::Image(image)) => image.data,
+        let image = match View::decode(foxglove::Schema::CompressedImage, &carried.data) {
+            Ok(View::Image(image)) => image,
             Ok(_) | Err(_) => {
                 findings.push(finding(
                     &name,
@@ -58,10 +71,139 @@ pub fn render_pixel_findings(run: &RecordedRun) -> Vec<VerifyFinding> {
                 continue;
             }
         };
-        let decoded = decoded_pixels(&png, &format);
-        findings.extend(check_pixels(decoded, width, height, &digest).map(|p| finding(&name, p)));
+        let problem = if image.format == PREVIEW_FORMAT {
+            // A preview: it must show a picture of the listed size; the exact pixels, where
+            // they are beside the run, must be the listed ones.
+            let shown = decoded_preview(&image.data).map(|p| (p.width(), p.height(), Vec::new()));
+            let exact = beside.and_then(|exact| check_pixels(exact, width, height, &digest));
+            exact.or_else(|| check_size(shown, width, height))
+        } else {
+            check_pixels(decoded_pixels(&image.data, &format), width, height, &digest)
+        };
+        findings.extend(problem.map(|p| finding(&name, p)));
     }
     findings
+}
+
+/// What `inspect --verify` says of a run's pictures beyond its findings: which are previews
+/// checked for their size only, their exact PNGs not beside the run.
+pub fn picture_notes(run: &RecordedRun) -> Vec<String> {
+    let Some(record) = run.stage(StageId::Render) else {
+        return Vec::new();
+    };
+    let Some(listed) = run
+        .messages_on(&record.canonical_topic())
+        .next()
+        .and_then(|m| listed_images(&m.data).ok())
+    else {
+        return Vec::new();
+    };
+    if !holds_recorded_previews(run) {
+        return Vec::new();
+    }
+    let (beside, missing): (Vec<_>, Vec<_>) = listed.iter().partition(|(name, ..)| {
+        beside_picture_path(&run.path, name).is_some_and(|path| path.is_file())
+    });
+    let mut notes = vec![format!(
+        "the run carries its pictures as previews (JPEG); {} of {} exact PNGs found beside it and checked",
+        beside.len(),
+        listed.len()
+    )];
+    if !missing.is_empty() {
+        let names: Vec<&str> = missing.iter().map(|(name, ..)| name.as_str()).collect();
+        notes.push(format!(
+            "not beside the run, so checked for their size only: {}",
+            names.join(", ")
+        ));
+    }
+    notes
+}
+
+/// The `format` of a `foxglove.CompressedImage` preview.
+const PREVIEW_FORMAT: &str = "jpeg";
+
+/// Whether any of `views` is a picture's preview (its exact pixels not in them).
+pub fn holds_previews(views: &[super::ViewMessage]) -> bool {
+    views
+        .iter()
+        .any(|v| matches!(&v.view, View::Image(image) if image.format == PREVIEW_FORMAT))
+}
+
+/// Whether the run carries any picture as a preview.
+fn holds_recorded_previews(run: &RecordedRun) -> bool {
+    run.messages.iter().any(|m| {
+        m.schema_name.as_deref() == Some(foxglove::Schema::CompressedImage.name())
+            && matches!(
+                View::decode(foxglove::Schema::CompressedImage, &m.data),
+                Ok(View::Image(image)) if image.format == PREVIEW_FORMAT
+            )
+    })
+}
+
+/// The preview of a `foxglove.CompressedImage` PNG: an 8-bit picture (RGB or grey) as JPEG at
+/// [`super::PREVIEW_JPEG_QUALITY`]; a 16-bit one (the height layer, whose values JPEG cannot
+/// hold) and anything not PNG as it is.
+pub(super) fn preview_image(
+    image: &foxglove::proto::CompressedImage,
+) -> Result<foxglove::proto::CompressedImage, String> {
+    if image.format != "png" {
+        return Ok(image.clone());
+    }
+    let decoded = decoded_image(&image.data, image::ImageFormat::Png)?;
+    let mut jpeg = Vec::new();
+    let mut encoder =
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, super::PREVIEW_JPEG_QUALITY);
+    match decoded {
+        image::DynamicImage::ImageRgb8(rgb) => encoder.encode_image(&rgb),
+        image::DynamicImage::ImageLuma8(grey) => encoder.encode_image(&grey),
+        _ => return Ok(image.clone()),
+    }
+    .map_err(|e| format!("cannot encode the JPEG: {e}"))?;
+    Ok(foxglove::proto::CompressedImage {
+        data: jpeg,
+        format: PREVIEW_FORMAT.to_owned(),
+        ..image.clone()
+    })
+}
+
+/// The file stem's suffix of render picture `name` beside its run (`face.age20` →
+/// `face-20`, `closeup.crow_feet.age60` → `closeup-crow-feet-60`, `contact_sheet` →
+/// `contact-sheet`); `None` for a name of no known kind.
+pub fn picture_file_stem(name: &str) -> Option<String> {
+    let age = |age: &str| age.trim_start_matches("age").to_owned();
+    Some(match name.split_once('.') {
+        None => name.replace('_', "-"),
+        Some(("face", tag)) => format!("face-{}", age(tag)),
+        Some(("texture", tag)) => format!("texture-{}", age(tag)),
+        Some(("height", tag)) => format!("height-{}", age(tag)),
+        Some(("strip", expression)) => format!("strip-{}", expression.replace('_', "-")),
+        Some(("closeup", rest)) => {
+            let (view, tag) = rest.split_once('.')?;
+            format!("closeup-{}-{}", view.replace('_', "-"), age(tag))
+        }
+        Some(_) => return None,
+    })
+}
+
+/// Where `run` writes render picture `name` as its exact PNG: `<stem>-<what>.png` beside the
+/// run file ([`picture_file_stem`]).
+pub fn beside_picture_path(run: &Path, name: &str) -> Option<PathBuf> {
+    let stem = run.file_stem()?.to_string_lossy().into_owned();
+    let folder = run.parent().unwrap_or(Path::new("."));
+    Some(folder.join(format!("{stem}-{}.png", picture_file_stem(name)?)))
+}
+
+/// What is wrong with a picture's size against the listed one.
+fn check_size(
+    decoded: Result<(u32, u32, Vec<u8>), String>,
+    width: u32,
+    height: u32,
+) -> Option<String> {
+    match decoded {
+        Err(problem) => Some(problem),
+        Ok((w, h, _)) => ((w, h) != (width, height))
+            .then(|| format!("the preview is {w}×{h}, the output lists {width}×{height}")),
+    }
 }
 
 /// What is wrong with pixels decoded (or composed) against the listed size and digest.
@@ -90,11 +232,14 @@ fn check_pixels(
 }
 
 /// The picture a [`View::Layout`] message (`layout`) of `run` describes, composed from the
-/// PNGs of `run` it names (each found on its topic at its stage time).
+/// pictures of `run` it names (each found on its topic at its stage time): exact from PNGs,
+/// each cut checked against its digest; a preview (the cuts unchecked) from a run that carries
+/// previews.
 pub fn compose_recorded(run: &RecordedRun, layout: &[u8]) -> Result<RgbImage, String> {
     let layout =
         SheetLayout::from_bytes(layout).map_err(|e| format!("the layout does not decode: {e}"))?;
-    layout.compose(|topic, stage_time_ns| {
+    let checked = !holds_recorded_previews(run);
+    layout.compose_with(checked, |topic, stage_time_ns| {
         let message = run
             .messages_on(topic)
             .find(|m| m.log_time_ns.checked_sub(m.timeline_offset_ns) == Some(stage_time_ns))
@@ -105,11 +250,14 @@ pub fn compose_recorded(run: &RecordedRun, layout: &[u8]) -> Result<RgbImage, St
     })
 }
 
-/// The RGB8 pixels of an image view.
+/// The RGB8 pixels of an image view (a PNG, or a JPEG preview).
 fn rgb_of(view: &View, topic: &str) -> Result<RgbImage, String> {
     let View::Image(image) = view else {
         return Err(format!("the view on {topic} is no image"));
     };
+    if image.format == PREVIEW_FORMAT {
+        return decoded_preview(&image.data);
+    }
     let (w, h, bytes) = decoded_pixels(&image.data, "rgb8")?;
     RgbImage::from_raw(w, h, bytes)
         .ok_or_else(|| format!("{topic}: the pixels do not fill the picture"))
@@ -185,17 +333,25 @@ fn listed_images(bytes: &[u8]) -> Result<Vec<ListedImage>, DecodeError> {
     Ok(out)
 }
 
-/// A PNG decoded to (width, height, raw pixels in the listed format). Declared sizes are
-/// checked before the pixels are allocated.
-fn decoded_pixels(png: &[u8], format: &str) -> Result<(u32, u32, Vec<u8>), String> {
-    let mut reader =
-        image::ImageReader::with_format(std::io::Cursor::new(png), image::ImageFormat::Png);
+/// A picture in `format` decoded; declared sizes are checked before the pixels are allocated.
+fn decoded_image(bytes: &[u8], format: image::ImageFormat) -> Result<image::DynamicImage, String> {
+    let mut reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
     let mut limits = image::Limits::default();
     limits.max_alloc = Some(1 << 30);
     reader.limits(limits);
-    let decoded = reader
+    reader
         .decode()
-        .map_err(|e| format!("the PNG does not decode: {e}"))?;
+        .map_err(|e| format!("the {format:?} picture does not decode: {e}"))
+}
+
+/// A JPEG preview decoded to RGB8.
+fn decoded_preview(jpeg: &[u8]) -> Result<RgbImage, String> {
+    Ok(decoded_image(jpeg, image::ImageFormat::Jpeg)?.to_rgb8())
+}
+
+/// A PNG decoded to (width, height, raw pixels in the listed format).
+fn decoded_pixels(png: &[u8], format: &str) -> Result<(u32, u32, Vec<u8>), String> {
+    let decoded = decoded_image(png, image::ImageFormat::Png)?;
     let (w, h) = (decoded.width(), decoded.height());
     let bytes = match format {
         "rgb8" => decoded.to_rgb8().into_raw(),

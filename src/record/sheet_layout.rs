@@ -139,6 +139,16 @@ impl SheetLayout {
     /// picture carried there; each cut must hash to its recorded digest.
     pub fn compose(
         &self,
+        fetch: impl FnMut(&str, u64) -> Result<RgbImage, String>,
+    ) -> Result<RgbImage, String> {
+        self.compose_with(true, fetch)
+    }
+
+    /// [`SheetLayout::compose`], each cut checked against its digest only where `checked`
+    /// (a sheet composed from previews is a preview: its cuts are not the exact pixels).
+    pub fn compose_with(
+        &self,
+        checked: bool,
         mut fetch: impl FnMut(&str, u64) -> Result<RgbImage, String>,
     ) -> Result<RgbImage, String> {
         let mut cut = |(caption, source): &(String, CellSource)| {
@@ -155,7 +165,7 @@ impl SheetLayout {
                 ));
             }
             let pixels = imageops::crop_imm(&picture, x, y, w, h).to_image();
-            if Sha256Digest::of(pixels.as_raw()) != source.pixels_sha256 {
+            if checked && Sha256Digest::of(pixels.as_raw()) != source.pixels_sha256 {
                 return Err(format!(
                     "{}: the cut's pixels are not those the layout lists",
                     source.topic
