@@ -250,8 +250,14 @@ fn truncated_or_foreign_run_files_are_refused_by_inspect() {
     ]);
     assert!(output.status.success(), "{}", stderr(&output));
     let bytes = std::fs::read(&run).unwrap();
+    // Cut inside the `run` record: what is left holds no run to read around the damage (a
+    // file cut after it is read around its losses: docs/record-format.md, "Damaged runs").
+    let run_record = bytes
+        .windows(b"skinage.run.v1".len())
+        .position(|w| w == b"skinage.run.v1")
+        .unwrap();
     for (name, content) in [
-        ("truncated.mcap", bytes[..bytes.len() / 2].to_vec()),
+        ("truncated.mcap", bytes[..run_record].to_vec()),
         ("empty.mcap", Vec::new()),
         ("text.mcap", b"not an mcap file at all".to_vec()),
     ] {

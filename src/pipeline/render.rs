@@ -7,9 +7,11 @@
 //! Output (`skinage.render.v1`): per image its name, size, pixel format and the SHA-256 of its
 //! decoded pixels (RGB8, or 16-bit grey little-endian for the height layer: depth in units of
 //! 0.1 µm), in a fixed order: per age `face`, `closeup.*`, `texture`, `height`; then
-//! `strip.<expression>` per strip; then `contact_sheet`. The pixels travel as PNG on
-//! `/render/<name>` topics (`foxglove.CompressedImage`) and as files beside the run, but for the
-//! contact sheet, which travels as its layout ([`crate::record::SheetLayout`]: cut from
+//! `strip.<expression>` per strip; then `contact_sheet`. The pixels travel as files beside the
+//! run (exact PNGs, [`write_exact_pictures`]) and on `/render/<name>` topics
+//! (`foxglove.CompressedImage`: PNG, or a JPEG preview where the run file is written with
+//! [`crate::record::Pictures::Preview`]; the output hashes the exact pixels either way), but for
+//! the contact sheet, which travels as its layout ([`crate::record::SheetLayout`]: cut from
 //! the pictures the run carries, composed again by `report` and `inspect --verify`); each drawn
 //! frame also travels alone on `/render/frames/<expression>` at its time on the run's timeline
 //! (its pixels are the strip's, so the strip's digest covers them), and so does the peak frame
