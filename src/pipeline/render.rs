@@ -7,9 +7,11 @@
 //! Output (`skinage.render.v1`): per image its name, size, pixel format and the SHA-256 of its
 //! decoded pixels (RGB8, or 16-bit grey little-endian for the height layer: depth in units of
 //! 0.1 µm), in a fixed order: per age `face`, `closeup.*`, `texture`, `height`; then
-//! `strip.<expression>` per strip; then `contact_sheet`. The pixels travel as PNG on
-//! `/render/<name>` topics (`foxglove.CompressedImage`) and as files beside the run, but for the
-//! contact sheet, which travels as its layout ([`crate::record::SheetLayout`]: cut from
+//! `strip.<expression>` per strip; then `contact_sheet`. The pixels travel as files beside the
+//! run (exact PNGs, [`write_exact_pictures`]) and on `/render/<name>` topics
+//! (`foxglove.CompressedImage`: PNG, or a JPEG preview where the run file is written with
+//! [`crate::record::Pictures::Preview`]; the output hashes the exact pixels either way), but for
+//! the contact sheet, which travels as its layout ([`crate::record::SheetLayout`]: cut from
 //! the pictures the run carries, composed again by `report` and `inspect --verify`); each drawn
 //! frame also travels alone on `/render/frames/<expression>` at its time on the run's timeline
 //! (its pixels are the strip's, so the strip's digest covers them), and so does the peak frame
@@ -612,6 +614,34 @@ fn strip_pictures(strips: &[DrawnStrip]) -> (Vec<NamedImage>, Vec<ViewMessage>) 
         }
     }
     (images, frame_views)
+}
+
+/// Writes every picture of `output` as its exact PNG beside the run file `run`
+/// ([`crate::record::beside_picture_path`], each atomically): the pixels the output's digests
+/// name, where a run that carries previews points `inspect --verify` and `report`.
+pub fn write_exact_pictures(
+    output: &RenderOutput,
+    run: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, PipelineError> {
+    let named: Vec<(&NamedImage, std::path::PathBuf)> = output
+        .images
+        .iter()
+        .filter_map(|image| Some((image, crate::record::beside_picture_path(run, &image.name)?)))
+        .collect();
+    // PNG encoding takes a while per picture: side by side, each written as it is encoded.
+    named
+        .par_iter()
+        .map(|(image, path)| {
+            crate::record::write_file_atomically(path, &image.png())
+                .map(|()| path.clone())
+                .map_err(|source| {
+                    PipelineError::Record(crate::record::RecordError::Unwritable {
+                        path: path.clone(),
+                        source,
+                    })
+                })
+        })
+        .collect()
 }
 
 /// The render output's name of the contact sheet.
