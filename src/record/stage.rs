@@ -54,7 +54,7 @@ impl StageId {
             StageId::Face => 1,
             StageId::Anatomy => 3,
             StageId::Muscles => 2,
-            StageId::Expressions => 8,
+            StageId::Expressions => 9,
             StageId::Plasticity => 7,
             StageId::Sagging => 2,
             StageId::Render => 7,
