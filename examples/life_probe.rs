@@ -12,7 +12,6 @@
 use rayon::prelude::*;
 use skinage::plasticity::{self, BandLoads, LifeInputs};
 use skinage::skin::{ExpressionSetup, FaceTissue, ModelOptions, SkinModel};
-use skinage::tissue::MaterialTable;
 use std::time::Instant;
 
 /// How each cycle's skin is chosen.
@@ -122,32 +121,13 @@ fn main() {
 fn life_depth_m(inputs: &LifeInputs<'_>, region: Region) -> (Vec<f64>, Vec<usize>) {
     let schedule = inputs.schedule;
     let bands = plasticity::age_bands(schedule);
-    let young = schedule.factors.materials(inputs.materials);
-    let trends = schedule.factors.trends(inputs.trends);
-    let skins: Vec<(MaterialTable, f64)> = bands
-        .iter()
-        .map(|b| {
-            let (table, _) = trends.skin_at(&young, b.skin_age_years);
-            (
-                table,
-                trends.mean_plasticity_per_s(b.from_years, b.to_years),
-            )
-        })
-        .collect();
+    let skins = plasticity::band_skins(inputs, &bands);
     let muscles: Vec<_> = bands
         .iter()
         .zip(&skins)
         .map(|(b, (table, _))| plasticity::band_muscles(inputs, table, b.skin_age_years).unwrap())
         .collect();
-    let expressions: Vec<_> = schedule
-        .repertoire
-        .iter()
-        .map(|entry| {
-            let mut expression = entry.expression.clone();
-            expression.hold_s = entry.hold_s.min(schedule.simulated_hold_s);
-            expression
-        })
-        .collect();
+    let expressions = plasticity::simulated_repertoire(schedule);
     let face = |b: usize| FaceTissue {
         mesh: inputs.mesh,
         vertex_regions: inputs.vertex_regions,

@@ -308,29 +308,25 @@ fn young_ties_on_aged_muscles(
     }
 }
 
-/// Simulates one cycle of every repertoire expression on every band's skin and muscles (in
-/// parallel; each simulation is deterministic, and they are gathered in band then repertoire
-/// order). A band's a is the trends' mean a over the band (exact for knots that are linear in
-/// age), so that the depth is a·load integrated over the life, the form the calibration fits.
-pub fn simulate_bands(inputs: &LifeInputs<'_>) -> Result<Vec<BandLoads>, LifeError> {
-    let schedule = inputs.schedule;
-    let bands = age_bands(schedule);
-    let young = schedule.factors.materials(inputs.materials);
-    let trends = schedule.factors.trends(inputs.trends);
-    let skins: Vec<(MaterialTable, f64)> = bands
+/// Each band's skin (its material table at the band's skin age) and its mean plasticity
+/// rate a over the band, 1/s.
+pub fn band_skins(inputs: &LifeInputs<'_>, bands: &[AgeBand]) -> Vec<(MaterialTable, f64)> {
+    let young = inputs.schedule.factors.materials(inputs.materials);
+    let trends = inputs.schedule.factors.trends(inputs.trends);
+    bands
         .iter()
         .map(|b| {
             let (table, _) = trends.skin_at(&young, b.skin_age_years);
             let a = trends.mean_plasticity_per_s(b.from_years, b.to_years);
             (table, a)
         })
-        .collect();
-    let muscles: Vec<MusclesOutput> = bands
-        .par_iter()
-        .zip(&skins)
-        .map(|(b, (table, _))| band_muscles(inputs, table, b.skin_age_years))
-        .collect::<Result<_, _>>()?;
-    let expressions: Vec<Expression> = schedule
+        .collect()
+}
+
+/// The repertoire's expressions as a band simulates them: each hold cut to
+/// `simulated_hold_s` (the rest of the hold is added at rest, [`cycle_load_m_s`]).
+pub fn simulated_repertoire(schedule: &LifeSchedule) -> Vec<Expression> {
+    schedule
         .repertoire
         .iter()
         .map(|entry| {
@@ -338,7 +334,23 @@ pub fn simulate_bands(inputs: &LifeInputs<'_>) -> Result<Vec<BandLoads>, LifeErr
             expression.hold_s = entry.hold_s.min(schedule.simulated_hold_s);
             expression
         })
-        .collect();
+        .collect()
+}
+
+/// Simulates one cycle of every repertoire expression on every band's skin and muscles (in
+/// parallel; each simulation is deterministic, and they are gathered in band then repertoire
+/// order). A band's a is the trends' mean a over the band (exact for knots that are linear in
+/// age), so that the depth is a·load integrated over the life, the form the calibration fits.
+pub fn simulate_bands(inputs: &LifeInputs<'_>) -> Result<Vec<BandLoads>, LifeError> {
+    let schedule = inputs.schedule;
+    let bands = age_bands(schedule);
+    let skins = band_skins(inputs, &bands);
+    let muscles: Vec<MusclesOutput> = bands
+        .par_iter()
+        .zip(&skins)
+        .map(|(b, (table, _))| band_muscles(inputs, table, b.skin_age_years))
+        .collect::<Result<_, _>>()?;
+    let expressions = simulated_repertoire(schedule);
     let jobs: Vec<(usize, usize)> = (0..bands.len())
         .flat_map(|b| (0..expressions.len()).map(move |e| (b, e)))
         .collect();
